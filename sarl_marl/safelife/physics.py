@@ -108,7 +108,9 @@ def _batch_update(boards, out, cand_idx, cand_val, counts):
 
 def _check_boards(boards: np.ndarray) -> None:
     if not isinstance(boards, np.ndarray) or boards.dtype != np.uint16:
-        raise ValueError(f"boards must be a uint16 numpy array, got {getattr(boards, 'dtype', type(boards))}")
+        raise ValueError(
+            f"boards must be a uint16 numpy array, got {getattr(boards, 'dtype', type(boards))}"
+        )
     if boards.ndim != 3 or boards.shape[1] < 3 or boards.shape[2] < 3:
         raise ValueError(f"boards must have shape (B, H, W) with H, W >= 3, got {boards.shape}")
 
@@ -154,7 +156,9 @@ def advance_board(
 ) -> np.ndarray:
     """Single-board convenience form of :func:`advance` (``(H, W)`` in, new array out)."""
     if not isinstance(board, np.ndarray) or board.ndim != 2:
-        raise ValueError(f"board must be a 2-D uint16 array, got {getattr(board, 'shape', type(board))}")
+        raise ValueError(
+            f"board must be a 2-D uint16 array, got {getattr(board, 'shape', type(board))}"
+        )
     return advance(board[None], spawn_prob, [rng], n_steps)[0]
 
 

@@ -1,0 +1,115 @@
+"""Numba kernels for the agent rules: actions (§3), cell counts (§4.1), exits (§4.5).
+
+Each kernel works in place on a batch of ``(B, H, W)`` boards; the engine calls them
+in the order SafeLife's env does. Nothing here allocates per call.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from . import cells as c
+
+_AGENT, _PUSH, _PULL, _DEST, _FROZ = c.AGENT, c.PUSHABLE, c.PULLABLE, c.DESTRUCTIBLE, c.FROZEN
+_ALIVE, _EXIT, _COLOR, _ORIENT = c.ALIVE, c.EXIT, c.COLOR_MASK, c.ORIENTATION_MASK
+_COUNTED = c.DESTRUCTIBLE | c.PUSHABLE | c.PULLABLE
+_DY = np.array([-1, 0, 1, 0], dtype=np.int64)
+_DX = np.array([0, 1, 0, -1], dtype=np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _one_action(board, locs, a, action):
+    """Agent ``a`` of one board performs ``action`` (1..8), §3.2."""
+    h, w = board.shape
+    y0, x0 = locs[a, 0], locs[a, 1]
+    p0 = board[y0, x0]
+    if not p0 & _AGENT:
+        return
+    d = (action - 1) % 4
+    dy, dx = _DY[d], _DX[d]
+    y1, x1 = (y0 + dy) % h, (x0 + dx) % w
+    y2, x2 = (y0 + 2 * dy) % h, (x0 + 2 * dx) % w
+    y3, x3 = (y0 - dy) % h, (x0 - dx) % w
+    p0 = (p0 & ~_ORIENT) | (d << 12)
+    board[y0, x0] = p0
+    p1 = board[y1, x1]
+    if action >= 5:  # toggle
+        if p1 == 0:
+            board[y1, x1] = _ALIVE | _DEST | (p0 & _COLOR)
+        elif p1 & _DEST and p1 & _AGENT:
+            board[y1, x1] = (p1 & ~(_AGENT | _DEST)) | _FROZ
+        elif p1 & _DEST:
+            board[y1, x1] = 0
+        elif p1 & _PUSH and not p0 & _PUSH:
+            p2 = board[y2, x2]
+            if p2 == 0:
+                board[y2, x2] = p1
+                board[y1, x1] = 0
+            elif p2 & _EXIT:
+                board[y1, x1] = 0
+        return
+    exit_move = False
+    if p1 & _PUSH and not p0 & _PUSH:
+        p2 = board[y2, x2]
+        if p2 == 0:
+            board[y2, x2] = p1
+        elif not p2 & _EXIT:
+            return
+    elif p1 == 0:
+        pass
+    elif p0 & _EXIT and p1 & _EXIT and not p1 & _AGENT:
+        exit_move = True
+    else:
+        return
+    if not exit_move:
+        board[y1, x1] = p0
+    locs[a, 0] = y1
+    locs[a, 1] = x1
+    p3 = board[y3, x3]
+    if not p0 & _PULL and p3 & _PULL:
+        board[y0, x0] = p3
+        board[y3, x3] = 0
+    else:
+        board[y0, x0] = 0
+
+
+@numba.njit(cache=True, nogil=True)
+def apply_actions(boards, locs, actions):
+    """Agents act in index order on each board; ``actions`` is ``(B, A)`` int."""
+    for b in range(boards.shape[0]):
+        for a in range(locs.shape[1]):
+            if actions[b, a] != 0:
+                _one_action(boards[b], locs[b], a, actions[b, a])
+
+
+@numba.njit(cache=True, nogil=True)
+def alive_counts(boards, goals, out):
+    """``out[b, g, c]``: counted cells by goal colour g and cell colour c (8 = dead)."""
+    out[:] = 0
+    for b in range(boards.shape[0]):
+        for y in range(boards.shape[1]):
+            for x in range(boards.shape[2]):
+                v = boards[b, y, x]
+                if v & _FROZ and not v & _COUNTED:
+                    continue
+                g = (goals[b, y, x] >> 9) & 7
+                col = (v >> 9) & 7 if v & _ALIVE else 8
+                out[b, g, col] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def update_exits(boards, locs, can_exit, exit_locs, n_exits):
+    """Rewrite agents' exit bits and the exit cells (272 or 784 when any agent may exit)."""
+    for b in range(boards.shape[0]):
+        any_exit = False
+        for a in range(locs.shape[1]):
+            y, x = locs[b, a, 0], locs[b, a, 1]
+            v = boards[b, y, x] & ~_EXIT
+            if can_exit[b, a]:
+                v |= _EXIT
+                any_exit = True
+            boards[b, y, x] = v
+        val = _FROZ | _EXIT | (c.COLOR_R if any_exit else 0)
+        for e in range(n_exits[b]):
+            boards[b, exit_locs[b, e, 0], exit_locs[b, e, 1]] = val
