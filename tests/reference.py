@@ -133,29 +133,37 @@ def seed_arg(entropy: int, spawn_key: tuple[int, ...] = ()) -> dict:
     return {"entropy": int(entropy), "spawn_key": [int(k) for k in spawn_key]}
 
 
-def first_mismatch(ref: dict, ours: dict, fields: tuple[str, ...]) -> str | None:
-    """Describe the first step where ``ours`` differs from ``ref`` (None if equal).
+def _describe(field: str, t: int, ref_t: np.ndarray, ours_t: np.ndarray) -> str:
+    if ref_t.ndim == 0:
+        return f"{field}[{t}]: ours {ours_t.item()!r}, reference {ref_t.item()!r}"
+    where = np.argwhere(ref_t != ours_t)
+    shown = ", ".join(
+        f"{tuple(int(v) for v in w)}: ours {ours_t[tuple(w)].item()}, "
+        f"reference {ref_t[tuple(w)].item()}"
+        for w in where[:4]
+    )
+    return f"{field}[{t}] differs at {len(where)} entries ({shown})"
 
-    Each field is compared as a whole array first; step index 0 is the state after
-    reset for per-state fields (board, goals, agent_locs, obs) and the first action's
-    result for per-step fields (reward, done, times_up).
+
+def first_mismatch(ref: dict, ours: dict, fields: tuple[str, ...]) -> str | None:
+    """Describe where ``ours`` first differs from ``ref`` (None if all fields are equal).
+
+    Fields are compared as whole arrays; on a difference the first differing index
+    along axis 0 is reported. Index 0 is the state after reset for per-state fields
+    (board, goals, agent_locs, obs) and the first action's result for per-step
+    fields (reward, done, times_up); problems are listed earliest first.
     """
     problems = []
     for field in fields:
         a, b = np.asarray(ref[field]), np.asarray(ours[field])
         if a.shape != b.shape:
             problems.append((-1, f"{field}: shape {b.shape} != reference {a.shape}"))
-            continue
-        if np.array_equal(a, b):
-            continue
-        bad = np.flatnonzero([not np.array_equal(x, y) for x, y in zip(a, b, strict=True)])
-        t = int(bad[0])
-        where = np.argwhere(np.asarray(a[t] != b[t]))[:4].tolist()
-        problems.append(
-            (t, f"{field} differs first at index {t} (entries {where}; "
-                f"ours {np.asarray(b[t])[tuple(np.array(where).T)] if where else b[t]!r}, "
-                f"reference {np.asarray(a[t])[tuple(np.array(where).T)] if where else a[t]!r})")
-        )  # fmt: skip
+        elif not np.array_equal(a, b):
+            if a.ndim == 0:
+                problems.append((-1, f"{field}: ours {b!r}, reference {a!r}"))
+                continue
+            t = next(i for i in range(len(a)) if not np.array_equal(a[i], b[i]))
+            problems.append((t, _describe(field, t, a[t], b[t])))
     if not problems:
         return None
     problems.sort(key=lambda p: p[0])
@@ -187,7 +195,8 @@ def _engine_env_case(case: dict, cache: dict) -> dict[str, np.ndarray]:
     state = engine.init_state([lv], [_engine_seed(case["seed"])])
     n_agents = state.num_agents
     view = tuple(int(v) for v in case.get("view_shape", (15, 15)))
-    channels = tuple(int(c) for c in case.get("output_channels", DEFAULT_CHANNELS))
+    ch = case.get("output_channels", DEFAULT_CHANNELS)
+    channels = None if ch is None else tuple(int(c) for c in ch)
     acts = np.asarray(case["actions"], dtype=np.int64)
     if acts.ndim == 1:
         acts = np.repeat(acts[:, None], n_agents, axis=1)
