@@ -10,7 +10,8 @@ puzzles bundled with the reference (puzzles 16-18 are ``GameOfLife``-class level
 engine's default physics mode follows the stored class, like SafeLife); an exit walk;
 the time limit with stepping after done; the SafeLife default 15×15 / 19-channel view
 and raw observation words; a two-agent new-format level written by our ``save_level``;
-pure board-update runs of 600 steps (board then goals, game RNG, no actions).
+pure board-update runs of 600 steps (board then goals, game RNG, no actions), one
+of them on a level with no agent at all.
 """
 
 from __future__ import annotations
@@ -107,11 +108,28 @@ def _two_agent_level(levels_dir, folder):
     return save_level(two, folder / "two-agents.npz")
 
 
+def _agentless_level(levels_dir, folder):
+    """prune-spawn level 20 with its agent removed (no agents at all), new file format."""
+    from sarl_marl.safelife.level import Level, load_levels, save_level
+
+    lv = load_levels(levels_dir / "prune-spawn.npz")[20]
+    board = lv.board.copy()
+    board[tuple(lv.agent_locs[0])] = 0
+    none = Level(board, lv.goals.copy(), np.zeros((0, 2), np.int64), (), lv.spawn_prob,
+                 lv.min_performance, None, lv.class_name, "no-agent")  # fmt: skip
+    return save_level(none, folder / "no-agent.npz")
+
+
 @pytest.fixture(scope="module")
 def request_cases(levels_dir, puzzles_dir, tmp_path_factory) -> dict:
     cases = _benchmark_cases(levels_dir) + _puzzle_cases(puzzles_dir)
     path = _two_agent_level(levels_dir, tmp_path_factory.mktemp("levels"))
     cases.append(_env("two-agents", H.level_arg(path), H.seed_arg(2), _actions(12, 200, 2)))
+    path = _agentless_level(levels_dir, path.parent)
+    cases.append(
+        {"name": "no-agent-board", "mode": "board", "steps": BOARD_STEPS,
+         "level": H.level_arg(path), "seed": H.seed_arg(13)}
+    )  # fmt: skip
     return {"cases": cases}
 
 
@@ -127,7 +145,7 @@ CASE_NAMES = (
     + [f"puzzle-{k:02d}" for k in range(1, N_PUZZLES + 1)]
 )
 BOARD_NAMES = ["prune-spawn-20-board", "append-dynamic-30-board", "navigation-61-board"]
-BOARD_NAMES.append("puzzle-17-board")
+BOARD_NAMES += ["puzzle-17-board", "no-agent-board"]
 
 
 def _case(request_cases, name) -> dict:
