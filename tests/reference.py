@@ -68,7 +68,8 @@ def reference_puzzles_dir() -> Path | None:
     return found[0] if found else None
 
 
-HAVE_REFERENCE = reference_python() is not None
+REFERENCE_PYTHON = reference_python()
+HAVE_REFERENCE = REFERENCE_PYTHON is not None
 requires_reference = pytest.mark.skipif(
     not HAVE_REFERENCE, reason="reference SafeLife 1.2.2 venv not found (.ref or $SAFELIFE_REF)"
 )

@@ -169,6 +169,7 @@ def save_atomic(arrays: dict[str, np.ndarray], path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
     os.close(fd)
+    os.chmod(tmp, 0o644)
     try:
         np.savez_compressed(tmp, **arrays)
         os.replace(tmp, path)
