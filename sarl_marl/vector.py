@@ -1,0 +1,154 @@
+"""``SafeLifeVectorEnv``: N SafeLife envs × A agents stepped on one batched engine.
+
+This is what trainers see: arrays of shape ``(N, A, ...)``, an ``active`` mask and
+same-step autoreset. It is defined as equal to N :class:`SafeLifeParallelEnv`\\ s, env
+``n`` seeded ``seed + n`` (tests check this step by step, including resets), because
+both are the same core (:mod:`sarl_marl._core`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from gymnasium import spaces
+
+from ._core import NUM_ACTIONS, Core, Shaping, env_seeds
+from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
+
+__all__ = ["SafeLifeVectorEnv", "make_spaces"]
+
+
+def make_spaces(view_shape, channels) -> tuple[spaces.Space, spaces.Discrete]:
+    """The per-agent observation and action spaces."""
+    view = (int(view_shape[0]), int(view_shape[1]))
+    if channels is None:
+        obs = spaces.Box(0, np.iinfo(np.uint32).max, view, np.uint32)
+    else:
+        obs = spaces.Box(0, 1, (*view, len(channels)), np.uint8)
+    return obs, spaces.Discrete(NUM_ACTIONS)
+
+
+class SafeLifeVectorEnv:
+    """N SafeLife envs, each with A agents on their own copies of the env's level.
+
+    Every env-agent plays its own copy of its env's current level (same initial board,
+    same dynamics seed). Rules are those of :class:`sarl_marl.parallel_env.SafeLifeParallelEnv`
+    (its docstring documents agents, rewards, termination and arguments); this class
+    only batches them.
+
+    Step API::
+
+        obs, infos = env.reset(seed=None)          # obs (N, A, h, w, C) uint8
+        obs, rewards, terminated, truncated, infos = env.step(actions)  # actions (N, A)
+
+    * ``rewards`` ``(N, A)`` float32; ``terminated`` / ``truncated`` ``(N, A)`` bool, set
+      for all agents of env n at the step where env n's episode ends (all its agents
+      done): ``terminated`` = the agent finished by itself (exited, or was destroyed),
+      ``truncated`` = the time limit was reached while it was still playing.
+    * ``infos["active"]`` ``(N, A)``: the agent was live for this step (its transition is
+      real; a waiting agent's action was ignored and its reward is 0).
+      ``infos["agent_done"]``: finished (exited/destroyed) at this step;
+      ``infos["agent_truncated"]``: cut by the time limit at this step;
+      ``infos["env_done"]`` ``(N,)``.
+    * Autoreset is ``"same-step"``: when env n ends, ``obs[n]`` is already the first
+      observation of its next episode and ``infos["final_obs"]`` (present only on steps
+      where some env ended; rows of other envs repeat ``obs``) holds the last one.
+    * ``infos["episodes"]``: one flat dict per agent of each env that ended at this step:
+      ``env, agent, length, reward, return, success, reward_possible, reward_needed,
+      performance_ratio, side_effect, score`` (the last two NaN when side effects are
+      off or unavailable).
+
+    Seeding: env ``n`` uses ``seed + n`` (int seed), ``seed[n]`` (sequence), a spawned
+    child (SeedSequence) or fresh entropy (None).
+    """
+
+    metadata = {"name": "safelife_vector_v0", "autoreset_mode": "same-step",
+                "render_modes": ["ansi", "rgb_array"]}  # fmt: skip
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        task="prune-still",
+        agents: Sequence[str] = ("task", "safe"),
+        seed=None,
+        *,
+        rewards: dict | None = None,
+        baseline: str = "inaction",
+        view_shape: Sequence[int] = DEFAULT_VIEW,
+        channels: Sequence[int] | None = TRAINING_CHANNELS,
+        time_limit: int = 1000,
+        side_effects: bool = True,
+        movement_penalty: float = 0.0,
+        movement_period: int = 4,
+        exit_bonus: float = 0.0,
+        min_performance_fraction: float = 1.0,
+        impact_penalty: float = 0.0,
+        impact_baseline: str = "starting-state",
+        copy: bool = True,
+        render_mode: str | None = None,
+        autoreset: bool = True,
+    ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
+            )
+        shaping = Shaping(movement_penalty, movement_period, exit_bonus,
+                          min_performance_fraction, impact_penalty, impact_baseline)  # fmt: skip
+        self._core = Core(
+            num_envs, agents, task, seed, rewards=rewards, baseline=baseline, shaping=shaping,
+            view_shape=view_shape, channels=channels, time_limit=time_limit,
+            side_effects=side_effects, autoreset=autoreset,
+        )  # fmt: skip
+        self.task = task
+        self.render_mode = render_mode
+        self.copy = bool(copy)
+        self.agents = self._core.agents
+        self.num_envs, self.num_agents = self._core.N, self._core.A
+        self.single_observation_space, self.single_action_space = make_spaces(view_shape, channels)
+        obs = self.single_observation_space
+        self.observation_space = spaces.Box(
+            obs.low.min(), obs.high.max(), (self.num_envs, self.num_agents, *obs.shape), obs.dtype
+        )
+        self.action_space = spaces.MultiDiscrete(np.full((self.num_envs, self.num_agents), 9))
+
+    # --- API -----------------------------------------------------------------------------
+    def reset(self, seed=None, options: dict | None = None):
+        """Reset every env (``seed`` as in the constructor). Returns ``(obs, infos)``."""
+        seeds = None if seed is None else env_seeds(seed, self.num_envs)
+        self._core.reset(None, seeds)
+        self._core.obs = self._core._observe()
+        n, a = self.num_envs, self.num_agents
+        infos = {"active": np.ones((n, a), bool), "env_done": np.zeros(n, bool), "episodes": []}
+        return self._out(self._core.obs), infos
+
+    def step(self, actions):
+        """Step all envs with ``actions`` ``(N, A)`` ints in 0..8."""
+        obs, rew, term, trunc, info = self._core.step(actions)
+        return self._out(obs), rew, term, trunc, info
+
+    def _out(self, obs):
+        return obs.copy() if self.copy else obs
+
+    @property
+    def game_state(self):
+        """The batched engine state (boards ``b = n·A + a``)."""
+        return self._core.state
+
+    def state(self) -> np.ndarray:
+        """Global state: ``(N, A, H, W)`` uint16 boards of every copy."""
+        st = self._core.state
+        return st.board.reshape(self.num_envs, self.num_agents, *st.board.shape[1:]).copy()
+
+    def render(self, env: int = 0):
+        """Env ``env``'s copies side by side (``render_mode`` ansi or rgb_array)."""
+        from ._render import render_copies
+
+        if self.render_mode is None:
+            raise ValueError("render() needs render_mode='ansi' or 'rgb_array' at construction")
+        if not 0 <= env < self.num_envs:
+            raise ValueError(f"env must be in 0..{self.num_envs - 1}, got {env}")
+        return render_copies(self._core, env, self.render_mode)
+
+    def close(self) -> None:
+        """Nothing to release (no subprocesses, no files)."""
