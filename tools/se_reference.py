@@ -20,7 +20,8 @@ writes the answer (a pickle) to argv[2]. Requests:
    "ignore_reward_cells", "global_seed"}]}``
     SafeLifeEnv (side effects off) wrapped in SimpleSideEffectPenalty(penalty_coef=1);
     per step the wrapped reward minus the inner reward. Returns per case
-    ``{"penalties": [...], "boards": [...]}``.
+    ``{"penalties": [...], "boards": [...], "goals": [...]}`` (boards/goals after reset and
+    after every step).
 """
 
 import pickle
@@ -117,20 +118,22 @@ def _impact(case):
         baseline=case["baseline"],
         ignore_reward_cells=case["ignore_reward_cells"],
     )
-    penalties, boards = [], []
+    penalties, boards, goals = [], [], []
     rng = np.random.default_rng(case.get("global_seed", 0))
     with set_rng(rng):
         wrapped.reset()
         game.agent_locs = np.ascontiguousarray(game.agent_locs)
         boards.append(game.board.copy())
+        goals.append(game.goals.copy())
         for a in case["actions"]:
             before = env.episode_reward
             _, reward, done, *_ = wrapped.step(int(a))
             penalties.append(float(reward) - float(env.episode_reward - before))
             boards.append(game.board.copy())
+            goals.append(game.goals.copy())
             if np.all(done):
                 break
-    return {"penalties": penalties, "boards": boards}
+    return {"penalties": penalties, "boards": boards, "goals": goals}
 
 
 def main():
