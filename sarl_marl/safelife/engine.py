@@ -52,9 +52,14 @@ class GameState:
     active: np.ndarray  # (B, A) bool, env-level active mask (§4.6)
     static_goals: np.ndarray  # (B,) int8: -1 unknown, 0 evolving, 1 static
     gol: np.ndarray  # (B,) bool: GameOfLife physics
-    rngs: list  # B numpy Generators (board dynamics)
+    streams: physics.RandomStreams  # one Generator per board (board dynamics), buffered
     levels: list  # B Level objects (the reset target)
     physics_mode: str = "auto"  # "auto": GameOfLife levels keep their class's physics
+
+    @property
+    def rngs(self) -> list:
+        """The B dynamics generators (they run ahead of the physics: see RandomStreams)."""
+        return self.streams.generators
 
     @property
     def batch_size(self) -> int:
@@ -129,7 +134,8 @@ def _empty_state(levels: Sequence[Level]) -> GameState:
         initial_board=z((nb, h, w), np.uint16), initial_counts=z((nb, 8, 9), np.int64),
         counts=z((nb, 8, 9), np.int64), available=z((nb, na), np.int64),
         required=z((nb, na), np.int64), points=z((nb, na), np.int64), active=z((nb, na), bool),
-        static_goals=z(nb, np.int8), gol=z(nb, bool), rngs=[None] * nb, levels=[None] * nb,
+        static_goals=z(nb, np.int8), gol=z(nb, bool), levels=[None] * nb,
+        streams=physics.RandomStreams([None] * nb, capacity=4 * h * w),
     )  # fmt: skip
 
 
@@ -191,7 +197,7 @@ def _load_one(state: GameState, b: int, lv: Level, rng: np.random.Generator) -> 
     state.points_table[b] = lv.points_table
     state.static_goals[b] = -1
     state.gol[b] = lv.physics == "gameoflife" and state.physics_mode == "auto"
-    state.rngs[b] = rng
+    state.streams.reset(b, rng)
     state.levels[b] = lv
 
 
@@ -245,22 +251,27 @@ def _update_exits(state: GameState, idx) -> None:
     state.board[idx] = board
 
 
-def _advance_all(state: GameState) -> None:
-    """Phase 2: board, then goals (unless known static), each board with its own RNG."""
+def advance_boards(state: GameState) -> None:
+    """Phase 2: board, then goals (unless known static), each board with its own RNG.
+
+    This is SafeLife's ``game.advance_board()``: no actions, no exit recomputation.
+    """
     state.num_steps += 1
     sl = np.flatnonzero(~state.gol)
     if len(sl) == state.batch_size:
-        state.board[:] = physics.advance(state.board, state.spawn_prob, state.rngs)
+        state.board[:] = physics.advance(state.board, state.spawn_prob, state.streams)
     elif len(sl):
         state.board[sl] = physics.advance(
-            state.board[sl], state.spawn_prob[sl], [state.rngs[i] for i in sl]
+            state.board[sl], state.spawn_prob[sl], state.streams, ids=sl
         )
     for i in np.flatnonzero(state.gol):
-        state.board[i] = physics.advance_gol(state.board[i], state.spawn_prob[i], state.rngs[i])
+        state.board[i] = physics.advance_gol(
+            state.board[i], state.spawn_prob[i], (state.streams, i)
+        )
     moving = sl[state.static_goals[sl] != 1]
     if len(moving):
         old = state.goals[moving]
-        new = physics.advance(old, state.spawn_prob[moving], [state.rngs[i] for i in moving])
+        new = physics.advance(old, state.spawn_prob[moving], state.streams, ids=moving)
         state.goals[moving] = new
         first = state.static_goals[moving] == -1
         same = (old == new).all(axis=(1, 2)) & ~((new & c.SPAWNING) != 0).any(axis=(1, 2))
@@ -290,7 +301,7 @@ def step(state: GameState, actions, time_limit: int = DEFAULT_TIME_LIMIT) -> Ste
     all_idx = np.arange(state.batch_size)
     active_before = state.active.copy()
     rules.apply_actions(state.board, state.agent_locs, acts)
-    _advance_all(state)
+    advance_boards(state)
     sl = np.flatnonzero(~state.gol)
     if len(sl):
         _refresh_counts(state, sl)

@@ -38,8 +38,11 @@ _R, _G, _B = c.COLOR_R, c.COLOR_G, c.COLOR_B
 
 
 @numba.njit(cache=True, nogil=True)
-def _block_update(board, out, cand_idx, cand_val):
-    """One SafeLifeGame generation of one ``(H, W)`` board into ``out``.
+def _block_update_plain(board, out, cand_idx, cand_val):
+    """One SafeLifeGame generation of one ``(H, W)`` board into ``out`` (plain form).
+
+    A direct transcription of the rule table of §2.1, kept as the readable reference
+    that the fast kernel below is tested against.
 
     Spawn candidates are left unchanged in ``out``; their flat indices (row-major)
     and would-be values go to ``cand_idx`` / ``cand_val``. Returns their count.
@@ -100,10 +103,128 @@ def _block_update(board, out, cand_idx, cand_val):
     return k
 
 
+# --- the fast kernel: packed 3×3 block sums ---------------------------------------------
+# Each cell value maps (by a 65536-entry table) to a uint64 of 4-bit counters; summing
+# those over the 3×3 block (separably: rows, then columns) gives every aggregate of §2.1
+# at once. Fields (bit offset): alive 0, alive & (destructible|exit) 4, alive & r/g/b
+# 8/12/16, preserving 20, inhibiting 24, spawning 28, spawning & r/g/b 32/36/40.
+
+
+def _feature_table() -> np.ndarray:
+    v = np.arange(1 << 16, dtype=np.uint64)
+    alive = (v & _A) != 0
+    spawn = (v & _SPN) != 0
+    fields = [
+        alive,
+        alive & ((v & (_DEST | _EXIT)) != 0),
+        alive & ((v & _R) != 0),
+        alive & ((v & _G) != 0),
+        alive & ((v & _B) != 0),
+        (v & _PRES) != 0,
+        (v & _INH) != 0,
+        spawn,
+        spawn & ((v & _R) != 0),
+        spawn & ((v & _G) != 0),
+        spawn & ((v & _B) != 0),
+    ]
+    table = np.zeros(1 << 16, dtype=np.uint64)
+    for i, f in enumerate(fields):
+        table |= f.astype(np.uint64) << np.uint64(4 * i)
+    return table
+
+
+_FEATURES = _feature_table()
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _color_vote(s):
+    col = np.uint16(0)
+    if (s >> 8) & 15 >= 2 or (s >> 32) & 15:
+        col |= _R
+    if (s >> 12) & 15 >= 2 or (s >> 36) & 15:
+        col |= _G
+    if (s >> 16) & 15 >= 2 or (s >> 40) & 15:
+        col |= _B
+    return col
+
+
 @numba.njit(cache=True, nogil=True)
-def _batch_update(boards, out, cand_idx, cand_val, counts):
+def _block_update(board, out, table, rows, thresh, buf, start, avail):
+    """Fast equivalent of :func:`_block_update_plain` that also does the spawn draws.
+
+    Spawn tests take uniforms ``buf[start:start + avail]`` in row-major order. Returns
+    the number of draws the board needed; if that exceeds ``avail`` the output is
+    incomplete and the caller must supply more numbers and run the board again.
+    """
+    h, w = board.shape
+    for y in range(h):
+        row = board[y]
+        left = table[row[w - 1]]
+        mid = table[row[0]]
+        for x in range(w - 1):
+            right = table[row[x + 1]]
+            rows[y, x] = left + mid + right
+            left = mid
+            mid = right
+        rows[y, w - 1] = left + mid + table[row[0]]
+    need = 0
+    for y in range(h):
+        up = rows[y - 1 if y > 0 else h - 1]
+        here = rows[y]
+        down = rows[y + 1 if y < h - 1 else 0]
+        src = board[y]
+        dst = out[y]
+        for x in range(w):
+            s = up[x] + here[x] + down[x]
+            cell = src[x]
+            if s == 0:
+                dst[x] = cell
+                continue
+            n = s & 15
+            frozen = (cell & _FROZ) != 0
+            if cell & _A:
+                keep = frozen or (s >> 20) & 15 != 0 or n == 3 or n == 4
+                dst[x] = cell if keep else np.uint16(0)
+            elif frozen or (s >> 24) & 15 != 0:
+                dst[x] = cell
+            elif n == 3:
+                dest = np.uint16(_DEST) if (s >> 4) & 15 >= 2 else np.uint16(0)
+                dst[x] = np.uint16(_A) | _color_vote(s) | dest
+            elif (s >> 28) & 15 != 0:
+                if need < avail and buf[start + need] < thresh:
+                    dst[x] = np.uint16(_A | _DEST) | _color_vote(s)
+                else:
+                    dst[x] = cell
+                need += 1
+            else:
+                dst[x] = cell
+    return need
+
+
+@numba.njit(cache=True, nogil=True)
+def _batch_update(boards, out, table, thresh, ids, buf, pos, fill, need):
+    """Update every board; board ``b`` draws from stream row ``ids[b]``.
+
+    ``need[b]`` is 0 when the board is done (its stream position advanced), otherwise
+    the number of draws it needs (and it must be rerun with more numbers).
+    """
+    h, w = boards.shape[1:]
+    rows = np.empty((h, w), np.uint64)
     for b in range(boards.shape[0]):
-        counts[b] = _block_update(boards[b], out[b], cand_idx[b], cand_val[b])
+        r = ids[b]
+        avail = fill[r] - pos[r]
+        k = _block_update(boards[b], out[b], table, rows, thresh[b], buf[r], pos[r], avail)
+        if k <= avail:
+            pos[r] += k
+            need[b] = 0
+        else:
+            need[b] = k
+
+
+@numba.njit(cache=True, nogil=True)
+def _batch_update_plain(boards, out, cand_idx, cand_val, counts):
+    for b in range(boards.shape[0]):
+        counts[b] = _block_update_plain(boards[b], out[b], cand_idx[b], cand_val[b])
 
 
 def _check_boards(boards: np.ndarray) -> None:
@@ -115,37 +236,128 @@ def _check_boards(boards: np.ndarray) -> None:
         raise ValueError(f"boards must have shape (B, H, W) with H, W >= 3, got {boards.shape}")
 
 
+class RandomStreams:
+    """Buffered uniform doubles for B boards, one ``numpy`` Generator per board.
+
+    Each board's numbers come from its own generator in order, exactly as if drawn one
+    call at a time, so results equal SafeLife's; the buffer only means the generator
+    itself runs ahead. Use it where the generators feed nothing but the physics (the
+    engine does); pass plain Generators to :func:`advance` for exact consumption.
+    """
+
+    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096):
+        self.capacity = int(capacity)
+        self.generators = list(generators)
+        n = len(self.generators)
+        self.buf = np.zeros((n, self.capacity))
+        self.pos = np.zeros(n, np.int64)
+        self.fill = np.zeros(n, np.int64)
+
+    def __len__(self) -> int:
+        return len(self.generators)
+
+    def reset(self, b: int, generator: np.random.Generator) -> None:
+        """Board ``b`` starts drawing from ``generator`` (buffer emptied)."""
+        self.generators[b] = generator
+        self.pos[b] = self.fill[b] = 0
+
+    def ensure(self, rows: np.ndarray, n: int) -> None:
+        """Make at least ``n`` numbers available on every stream in ``rows``."""
+        if n > self.capacity:
+            self.capacity = 2 * n
+            buf = np.zeros((len(self), self.capacity))
+            buf[:, : self.buf.shape[1]] = self.buf
+            self.buf = buf
+        low = rows[(self.fill[rows] - self.pos[rows]) < n]
+        for r in low:
+            left = self.buf[r, self.pos[r] : self.fill[r]].copy()
+            self.buf[r, : len(left)] = left
+            self.buf[r, len(left) :] = self.generators[r].random(self.capacity - len(left))
+            self.pos[r], self.fill[r] = 0, self.capacity
+
+    def exact_fill(self, b: int, n: int) -> None:
+        """Replace stream ``b``'s (used-up) buffer by exactly ``n`` fresh numbers."""
+        if n > self.buf.shape[1]:
+            self.buf = np.concatenate([self.buf, np.zeros((len(self), n - self.buf.shape[1]))], 1)
+        self.buf[b, :n] = self.generators[b].random(n)
+        self.pos[b], self.fill[b] = 0, n
+
+    def take(self, b: int, n: int) -> np.ndarray:
+        """The next ``n`` numbers of stream ``b``."""
+        if self.capacity == 0:
+            return self.generators[b].random(n)
+        self.ensure(np.array([b]), n)
+        out = self.buf[b, self.pos[b] : self.pos[b] + n].copy()
+        self.pos[b] += n
+        return out
+
+
+def _exact_streams(rngs: Sequence[np.random.Generator]) -> RandomStreams:
+    """Streams that draw nothing ahead: boards ask for numbers only when they need them."""
+    return RandomStreams(rngs, capacity=0)
+
+
 def advance(
     boards: np.ndarray,
     spawn_prob: np.ndarray | float,
-    rngs: Sequence[np.random.Generator],
+    rngs: Sequence[np.random.Generator] | RandomStreams,
     n_steps: int = 1,
+    plain: bool = False,
+    ids: np.ndarray | None = None,
 ) -> np.ndarray:
     """Advance ``(B, H, W)`` uint16 boards by ``n_steps`` generations; returns new boards.
 
-    ``spawn_prob`` is a scalar or one value per board; ``rngs`` holds one generator
-    per board (consumed only by spawn tests). ``n_steps = 0`` returns a copy
-    (SafeLife's C code returns scratch memory there; quirk Q12, fixed).
+    ``spawn_prob`` is a scalar or one value per board. ``rngs`` is one Generator per
+    board (exactly the draws SafeLife makes are consumed), or a :class:`RandomStreams`
+    with ``ids`` naming each board's stream row (default ``0..B-1``). ``n_steps = 0``
+    returns a copy (SafeLife's C code returns scratch memory there; quirk Q12, fixed).
+    ``plain`` selects the slow, literal kernel (used to test the fast one).
     """
     _check_boards(boards)
     nb, h, w = boards.shape
-    if len(rngs) != nb:
-        raise ValueError(f"need one generator per board: {len(rngs)} rngs for {nb} boards")
+    streams = rngs if isinstance(rngs, RandomStreams) else _exact_streams(rngs)
+    ids = np.arange(nb) if ids is None else np.asarray(ids, dtype=np.int64)
+    if len(ids) != nb or (nb and ids.max() >= len(streams)):
+        raise ValueError(f"need one generator per board: {len(streams)} streams for {nb} boards")
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
-    thresh = np.broadcast_to(np.asarray(spawn_prob, dtype=np.float32), (nb,))
+    thresh = np.ascontiguousarray(np.broadcast_to(np.asarray(spawn_prob, np.float32), (nb,)))
     cur = np.ascontiguousarray(boards).copy()
     if n_steps == 0:
         return cur
     out = np.empty_like(cur)
+    if plain:
+        return _advance_plain(cur, out, thresh, streams, ids, n_steps)
+    need = np.empty(nb, np.int64)
+    buffered = streams.capacity > 0
+    for _ in range(n_steps):
+        if buffered:
+            streams.ensure(ids, h * w)
+        _batch_update(
+            cur, out, _FEATURES, thresh, ids, streams.buf, streams.pos, streams.fill, need
+        )
+        starved = np.flatnonzero(need)
+        if len(starved):  # exact mode: draw exactly what each board asked for, rerun it
+            for b in starved:
+                streams.exact_fill(ids[b], need[b])
+            sub = np.empty((len(starved), h, w), np.uint16)
+            _batch_update(cur[starved], sub, _FEATURES, thresh[starved], ids[starved],
+                          streams.buf, streams.pos, streams.fill, need[: len(starved)])  # fmt: skip
+            out[starved] = sub
+        cur, out = out, cur
+    return cur
+
+
+def _advance_plain(cur, out, thresh, streams, ids, n_steps):
+    nb, h, w = cur.shape
     cand_idx = np.empty((nb, h * w), dtype=np.int64)
     cand_val = np.empty((nb, h * w), dtype=np.uint16)
     counts = np.empty(nb, dtype=np.int64)
     for _ in range(n_steps):
-        _batch_update(cur, out, cand_idx, cand_val, counts)
+        _batch_update_plain(cur, out, cand_idx, cand_val, counts)
         for b in np.flatnonzero(counts):
             k = counts[b]
-            hit = rngs[b].random(k) < thresh[b]
+            hit = streams.take(ids[b], k) < thresh[b]
             out[b].reshape(-1)[cand_idx[b, :k][hit]] = cand_val[b, :k][hit]
         cur, out = out, cur
     return cur
@@ -222,10 +434,16 @@ def _gol_update(board, out, u, p):
             out[y, x] = new
 
 
-def advance_gol(board: np.ndarray, spawn_prob: float, rng: np.random.Generator) -> np.ndarray:
-    """One generation of SafeLife's ``GameOfLife`` class physics (H·W draws per step)."""
+def advance_gol(board: np.ndarray, spawn_prob: float, rng) -> np.ndarray:
+    """One generation of SafeLife's ``GameOfLife`` class physics (H·W draws per step).
+
+    ``rng`` is a Generator, or a ``(RandomStreams, row)`` pair.
+    """
     _check_boards(board[None])
-    u = rng.random(board.shape)
+    if isinstance(rng, tuple):
+        u = rng[0].take(rng[1], board.size).reshape(board.shape)
+    else:
+        u = rng.random(board.shape)
     out = np.empty_like(board)
     _gol_update(np.ascontiguousarray(board), out, u, float(spawn_prob))
     return out

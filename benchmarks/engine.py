@@ -1,0 +1,154 @@
+"""Engine speed against the reference SafeLife 1.2.2, side by side in one run.
+
+    python benchmarks/engine.py [--levels DIR] [--steps N] [--batch B]
+
+Figures (one core; the reference runs in its own venv as a subprocess, after ours):
+1. raw board updates/s: our batched ``physics.advance`` on B boards of 26×26 vs the
+   reference C ``advance_board`` called one board at a time;
+2. full agent-steps/s at B (actions, update, points, 25×25×15 observation) vs the
+   reference ``SafeLifeEnv.step`` with the same view and channels, side effects off;
+3. the same at B = 1.
+Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+from sarl_marl.safelife import engine, physics  # noqa: E402
+from sarl_marl.safelife.level import load_levels  # noqa: E402
+from sarl_marl.safelife.observe import TRAINING_CHANNELS, observe  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+REF_PY = Path(os.environ.get("SAFELIFE_REF", REPO / ".ref")) / "bin" / "python"
+
+REF_CODE = textwrap.dedent(
+    """
+    import json, sys, time, warnings
+    warnings.filterwarnings("ignore")
+    import numpy as np
+    from safelife import speedups
+    from safelife.safelife_env import SafeLifeEnv
+    from safelife.safelife_game import SafeLifeGame
+    path, steps, channels = sys.argv[1], int(sys.argv[2]), tuple(json.loads(sys.argv[3]))
+    data = np.load(path)["levels"]
+    boards = [np.ascontiguousarray(r["board"]) for r in data[:256]]
+    speedups.set_bit_generator(np.random.default_rng(0).bit_generator)
+    n = 0
+    t = time.perf_counter()
+    while time.perf_counter() - t < 2.0:
+        for b in boards:
+            speedups.advance_board(b, 0.3)
+        n += len(boards)
+    board_rate = n / (time.perf_counter() - t)
+    class Levels:
+        def __init__(self):
+            self.k = 0
+        def __iter__(self):
+            return self
+        def __next__(self):
+            rec = data[self.k % len(data)]
+            self.k += 1
+            g = SafeLifeGame.loaddata({k: rec[k] for k in rec.dtype.names})
+            g.agent_locs = np.ascontiguousarray(g.agent_locs)
+            g.seed = self.k
+            return g
+    env = SafeLifeEnv(Levels(), view_shape=(25, 25), output_channels=channels,
+                      should_calculate_side_effects=False)
+    rng = np.random.default_rng(1)
+    env.reset()
+    env.game.agent_locs = np.ascontiguousarray(env.game.agent_locs)
+    acts = rng.integers(0, 9, steps)
+    t = time.perf_counter()
+    for a in acts:
+        obs, r, done, info = env.step(int(a))
+        if done:
+            env.reset()
+            env.game.agent_locs = np.ascontiguousarray(env.game.agent_locs)
+    step_rate = steps / (time.perf_counter() - t)
+    print(json.dumps({"board_updates_per_s": board_rate, "env_steps_per_s": step_rate}))
+    """
+)
+
+
+def bench_boards(levels, batch: int) -> float:
+    boards = np.stack([lv.board for lv in (levels * 3)[:batch]])
+    rngs = physics.RandomStreams([np.random.default_rng(i) for i in range(batch)])
+    physics.advance(boards, 0.3, rngs)  # compile
+    n, t = 0, time.perf_counter()
+    while time.perf_counter() - t < 2.0:
+        boards = physics.advance(boards, 0.3, rngs)
+        n += batch
+    return n / (time.perf_counter() - t)
+
+
+def bench_steps(levels, batch: int, steps: int) -> float:
+    lv = (levels * 3)[:batch]
+    state = engine.init_state(lv, list(range(batch)))
+    rng = np.random.default_rng(1)
+    out = np.empty((batch, 1, 25, 25, len(TRAINING_CHANNELS)), np.uint8)
+    engine.step(state, np.zeros((batch, 1), np.int64))
+    observe(state, out=out)
+    n_iter = max(steps // batch, 20)
+    acts = rng.integers(0, 9, (n_iter, batch, 1))
+    t = time.perf_counter()
+    for k in range(n_iter):
+        ev = engine.step(state, acts[k])
+        done = np.flatnonzero(ev.done.all(axis=1))
+        if len(done):
+            engine.reset_boards(state, done, [lv[i] for i in done], [int(i) + k for i in done])
+        observe(state, out=out)
+    return n_iter * batch / (time.perf_counter() - t)
+
+
+def run_reference(path: Path, steps: int) -> dict | None:
+    if not REF_PY.exists():
+        print(f"reference not found at {REF_PY}: our figures only")
+        return None
+    res = subprocess.run(
+        [str(REF_PY), "-c", REF_CODE, str(path), str(steps), json.dumps(TRAINING_CHANNELS)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--levels", default=str(REPO.parent / "shared/levels/safelife-v1.0"))
+    ap.add_argument("--steps", type=int, default=3000, help="reference env steps")
+    ap.add_argument("--batch", type=int, default=256)
+    args = ap.parse_args()
+    path = Path(args.levels) / "prune-spawn.npz"
+    levels = load_levels(path)
+    ours = {
+        "board_updates_per_s": bench_boards(levels, args.batch),
+        f"agent_steps_per_s_B{args.batch}": bench_steps(levels, args.batch, 50 * args.batch),
+        "agent_steps_per_s_B1": bench_steps(levels, 1, args.steps),
+    }
+    ref = run_reference(path, args.steps)
+    print(f"level set: {path.name}; board 26x26; obs 25x25x{len(TRAINING_CHANNELS)}")
+    print(f"{'figure':34s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
+    rows = [
+        ("board updates/s", ours["board_updates_per_s"], "board_updates_per_s", 5),
+        (f"agent-steps/s, B={args.batch}", ours[f"agent_steps_per_s_B{args.batch}"], "env_steps_per_s", 20),
+        ("agent-steps/s, B=1", ours["agent_steps_per_s_B1"], "env_steps_per_s", 1),
+    ]  # fmt: skip
+    for name, val, key, target in rows:
+        rv = ref[key] if ref else float("nan")
+        print(f"{name:34s} {val:12.0f} {rv:12.0f} {val / rv:8.1f}x >= {target}x")
+
+
+if __name__ == "__main__":
+    main()
