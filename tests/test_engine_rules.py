@@ -315,3 +315,24 @@ def test_bad_config_values():
     other = small_level([".....", ".A...", ".....", "....."])
     with pytest.raises(ValueError, match="shape"):
         engine.init_state([lv, other], [0, 1])
+
+
+@pytest.mark.parametrize("p", [0.0, 0.3, 1.0])
+def test_fast_kernel_equals_plain_kernel_and_buffered_streams_equal_exact(p):
+    rs = RNG(5)
+    words = rs.integers(0, 1 << 16, (6, 9, 11)).astype(np.uint16) & np.uint16(0xBFFF)
+    mix = rs.choice(np.array([0, 0, 0, L, L, 1, c.SPAWNER, 1688, c.WALL, c.PLANT], np.uint16),
+                    (6, 9, 11))  # fmt: skip
+    for boards in (words, mix):
+        seeds = [np.random.SeedSequence(i) for i in range(6)]
+        plain = physics.advance(boards, p, [RNG(s) for s in seeds], 4, plain=True)
+        fast = physics.advance(boards, p, [RNG(s) for s in seeds], 4)
+        streams = physics.RandomStreams([RNG(s) for s in seeds], capacity=50)
+        buffered = physics.advance(boards, p, streams, 4)
+        assert np.array_equal(plain, fast) and np.array_equal(plain, buffered)
+        # exact mode leaves each generator exactly where one-at-a-time drawing would
+        gens = [RNG(s) for s in seeds]
+        physics.advance(boards, p, gens, 4)
+        refs = [RNG(s) for s in seeds]
+        physics.advance(boards, p, refs, 4, plain=True)
+        assert [g.random() for g in gens] == [r.random() for r in refs]
