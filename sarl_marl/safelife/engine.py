@@ -173,8 +173,7 @@ def reset_boards(state: GameState, idx, levels: Sequence[Level], seeds: Sequence
     _refresh_counts(state, idx)
     state.initial_counts[idx] = state.counts[idx]
     _available_points(state, idx)
-    _update_exits(state, idx)
-    state.points[idx] = _points(state, idx)
+    _exits_and_points(state, idx)
     state.active[idx] = True
 
 
@@ -202,9 +201,7 @@ def _load_one(state: GameState, b: int, lv: Level, rng: np.random.Generator) -> 
 
 
 def _refresh_counts(state: GameState, idx: np.ndarray) -> None:
-    out = np.empty((len(idx), 8, 9), np.int64)
-    rules.alive_counts(state.board[idx], state.goals[idx], out)
-    state.counts[idx] = out
+    rules.alive_counts(state.board, state.goals, idx, rules.COUNT_COLUMN, state.counts)
 
 
 def _available_points(state: GameState, idx: np.ndarray) -> None:
@@ -225,30 +222,12 @@ def _available_points(state: GameState, idx: np.ndarray) -> None:
     state.required[idx] = np.maximum(req, 0)
 
 
-def _exit_bonus(state: GameState, idx) -> np.ndarray:
-    b = np.asarray(idx)[:, None]
-    loc = state.agent_locs[idx]
-    cell = state.board[b, loc[..., 0], loc[..., 1]]
-    return ((cell & (c.EXIT | c.AGENT)) == c.EXIT).astype(np.int64)
-
-
-def _points(state: GameState, idx) -> np.ndarray:
-    """Current points ``P_i = Σ T_i·C + E_i`` (§4.3)."""
-    table = state.points_table[idx]
-    return (table * state.counts[idx][:, None]).sum((-1, -2)) + _exit_bonus(state, idx)
-
-
-def _update_exits(state: GameState, idx) -> None:
-    table = state.points_table[idx]
-    delta = state.counts[idx] - state.initial_counts[idx]
-    earned = (table * delta[:, None]).sum((-1, -2)) + _exit_bonus(state, idx)
-    b = np.asarray(idx)[:, None]
-    loc = state.agent_locs[idx]
-    alive = (state.board[b, loc[..., 0], loc[..., 1]] & c.AGENT) != 0
-    can_exit = alive & (np.maximum(earned, 0) >= state.required[idx])
-    board = state.board[idx]
-    rules.update_exits(board, loc, can_exit, state.exit_locs[idx], state.n_exits[idx])
-    state.board[idx] = board
+def _exits_and_points(state: GameState, idx: np.ndarray) -> None:
+    """Phase 3 and the points of phase 4, in place: see ``rules.exits_and_points``."""
+    rules.exits_and_points(
+        state.board, state.agent_locs, state.counts, state.initial_counts, state.points_table,
+        state.required, state.exit_locs, state.n_exits, idx, state.points,
+    )  # fmt: skip
 
 
 def advance_boards(state: GameState) -> None:
@@ -305,10 +284,9 @@ def step(state: GameState, actions, time_limit: int = DEFAULT_TIME_LIMIT) -> Ste
     sl = np.flatnonzero(~state.gol)
     if len(sl):
         _refresh_counts(state, sl)
-    _update_exits(state, all_idx)
-    new_points = _points(state, all_idx)
-    reward = ((new_points - state.points) * state.active).astype(np.float32)
-    state.points = new_points
+    old_points = state.points.copy()
+    _exits_and_points(state, all_idx)
+    reward = ((state.points - old_points) * state.active).astype(np.float32)
     times_up = state.num_steps >= time_limit
     done = ~state.agent_alive() | times_up[:, None]
     state.active &= ~done

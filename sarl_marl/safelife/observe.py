@@ -7,6 +7,7 @@ words with ``channels=None``). It reads the state and never changes it.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numba
 import numpy as np
@@ -18,50 +19,91 @@ DEFAULT_CHANNELS: tuple[int, ...] = tuple(range(16)) + (25, 26, 27)
 #: SafeLife's training setup (``training/env_factory.py``): 15 channels, §5.3.
 TRAINING_CHANNELS: tuple[int, ...] = (0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 25, 26, 27, 12, 13)
 DEFAULT_VIEW = (25, 25)
-_WHITE = c.COLOR_MASK
 
 
 @numba.njit(cache=True, nogil=True)
-def _words(board, goals, locs, exit_locs, n_exits, vh, vw, remove_white, out):
+def _view_index(y0, x0, vh, vw, bh, bw, ys, xs):
+    for i in range(vh):
+        ys[i] = (y0 - vh // 2 + i) % bh
+    for j in range(vw):
+        xs[j] = (x0 - vw // 2 + j) % bw
+
+
+@numba.njit(cache=True, nogil=True)
+def _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw):
+    dy = (ey - y0 + bh // 2) % bh - bh // 2
+    dx = (ex - x0 + bw // 2) % bw - bw // 2
+    return min(max(dy + vh // 2, 0), vh - 1), min(max(dx + vw // 2, 0), vw - 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _words(board, goals, locs, exit_locs, n_exits, goal_word, out):
     """``out[b, a, i, j]`` = merged uint32 word seen by agent a at view pixel (i, j)."""
     nb, bh, bw = board.shape
-    na = out.shape[1]
+    na, vh, vw = out.shape[1:4]
+    ys = np.empty(vh, np.int64)
+    xs = np.empty(vw, np.int64)
     for b in range(nb):
         for a in range(na):
-            if locs.shape[1] > 0:
-                y0, x0 = locs[b, a, 0], locs[b, a, 1]
-            else:
-                y0, x0 = 0, 0
+            y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
+            _view_index(y0, x0, vh, vw, bh, bw, ys, xs)
             for i in range(vh):
-                by = (y0 - vh // 2 + i) % bh
                 for j in range(vw):
-                    bx = (x0 - vw // 2 + j) % bw
-                    g = goals[b, by, bx] & _WHITE
-                    if remove_white and g == _WHITE:
-                        g = 0
-                    out[b, a, i, j] = np.uint32(board[b, by, bx]) | (np.uint32(g) << 16)
+                    by, bx = ys[i], xs[j]
+                    g = goal_word[(goals[b, by, bx] >> 9) & 7]
+                    out[b, a, i, j] = np.uint32(board[b, by, bx]) | g
             for e in range(n_exits[b]):
                 ey, ex = exit_locs[b, e, 0], exit_locs[b, e, 1]
-                dy = (ey - y0 + bh // 2) % bh - bh // 2
-                dx = (ex - x0 + bw // 2) % bw - bw // 2
-                vy = min(max(dy + vh // 2, 0), vh - 1)
-                vx = min(max(dx + vw // 2, 0), vw - 1)
-                g = goals[b, ey, ex] & _WHITE
-                if remove_white and g == _WHITE:
-                    g = 0
-                out[b, a, vy, vx] = np.uint32(board[b, ey, ex]) | (np.uint32(g) << 16)
+                vy, vx = _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw)
+                g = goal_word[(goals[b, ey, ex] >> 9) & 7]
+                out[b, a, vy, vx] = np.uint32(board[b, ey, ex]) | g
 
 
 @numba.njit(cache=True, nogil=True)
-def _planes(words, channels, out):
-    nb, na, vh, vw = words.shape
+def _planes(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out):
+    """Bit planes: ``out[b, a, i, j, k] = lut_board[cell, k] | lut_goal[goal colour, k]``."""
+    nb, bh, bw = board.shape
+    na, vh, vw, nc = out.shape[1:5]
+    ys = np.empty(vh, np.int64)
+    xs = np.empty(vw, np.int64)
     for b in range(nb):
         for a in range(na):
+            y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
+            _view_index(y0, x0, vh, vw, bh, bw, ys, xs)
             for i in range(vh):
+                brow = board[b, ys[i]]
+                grow = goals[b, ys[i]]
                 for j in range(vw):
-                    w = words[b, a, i, j]
-                    for k in range(channels.shape[0]):
-                        out[b, a, i, j, k] = (w >> channels[k]) & 1
+                    lb = lut_board[brow[xs[j]]]
+                    lg = lut_goal[(grow[xs[j]] >> 9) & 7]
+                    px = out[b, a, i, j]
+                    for k in range(nc):
+                        px[k] = lb[k] | lg[k]
+            for e in range(n_exits[b]):
+                ey, ex = exit_locs[b, e, 0], exit_locs[b, e, 1]
+                vy, vx = _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw)
+                lb = lut_board[board[b, ey, ex]]
+                lg = lut_goal[(goals[b, ey, ex] >> 9) & 7]
+                for k in range(nc):
+                    out[b, a, vy, vx, k] = lb[k] | lg[k]
+
+
+def _goal_words(remove_white_goals: bool) -> np.ndarray:
+    """Word bits contributed by each goal colour index (colour bits moved to 25..27)."""
+    words = (np.arange(8, dtype=np.uint32) << (c.COLOR_SHIFT + 16)).astype(np.uint32)
+    if remove_white_goals:
+        words[7] = 0
+    return words
+
+
+@lru_cache(maxsize=16)
+def _plane_tables(channels: tuple[int, ...], remove_white_goals: bool):
+    ch = np.asarray(channels, dtype=np.uint32)
+    cellv = np.arange(1 << 16, dtype=np.uint32)[:, None]
+    lut_board = ((cellv >> ch) & 1).astype(np.uint8)
+    goal = _goal_words(remove_white_goals)[:, None]
+    lut_goal = ((goal >> ch) & 1).astype(np.uint8)
+    return lut_board, lut_goal
 
 
 def check_view(view_shape: Sequence[int], channels: Sequence[int] | None) -> None:
@@ -87,15 +129,15 @@ def observe(
     vh, vw = int(view_shape[0]), int(view_shape[1])
     nb = state.board.shape[0]
     na = max(state.agent_locs.shape[1], 1)
-    words = np.empty((nb, na, vh, vw), np.uint32)
-    _words(
-        state.board, state.goals, state.agent_locs, state.exit_locs, state.n_exits,
-        vh, vw, remove_white_goals, words,
-    )  # fmt: skip
+    args = (state.board, state.goals, state.agent_locs, state.exit_locs, state.n_exits)
     if channels is None:
+        words = np.empty((nb, na, vh, vw), np.uint32)
+        _words(*args, _goal_words(remove_white_goals), words)
         return words
-    ch = np.asarray(channels, dtype=np.uint32)
+    shape = (nb, na, vh, vw, len(channels))
     if out is None:
-        out = np.empty((nb, na, vh, vw, len(ch)), np.uint8)
-    _planes(words, ch, out)
+        out = np.empty(shape, np.uint8)
+    elif out.shape != shape or out.dtype != np.uint8:
+        raise ValueError(f"out must be a uint8 array of shape {shape}, got {out.dtype} {out.shape}")
+    _planes(*args, *_plane_tables(tuple(int(x) for x in channels), remove_white_goals), out)
     return out

@@ -322,30 +322,37 @@ def advance(
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
     thresh = np.ascontiguousarray(np.broadcast_to(np.asarray(spawn_prob, np.float32), (nb,)))
-    cur = np.ascontiguousarray(boards).copy()
+    src = np.ascontiguousarray(boards)
     if n_steps == 0:
-        return cur
-    out = np.empty_like(cur)
+        return src.copy()
     if plain:
-        return _advance_plain(cur, out, thresh, streams, ids, n_steps)
+        return _advance_plain(src.copy(), np.empty_like(src), thresh, streams, ids, n_steps)
     need = np.empty(nb, np.int64)
-    buffered = streams.capacity > 0
-    for _ in range(n_steps):
-        if buffered:
-            streams.ensure(ids, h * w)
-        _batch_update(
-            cur, out, _FEATURES, thresh, ids, streams.buf, streams.pos, streams.fill, need
-        )
-        starved = np.flatnonzero(need)
-        if len(starved):  # exact mode: draw exactly what each board asked for, rerun it
-            for b in starved:
-                streams.exact_fill(ids[b], need[b])
-            sub = np.empty((len(starved), h, w), np.uint16)
-            _batch_update(cur[starved], sub, _FEATURES, thresh[starved], ids[starved],
-                          streams.buf, streams.pos, streams.fill, need[: len(starved)])  # fmt: skip
-            out[starved] = sub
-        cur, out = out, cur
-    return cur
+    first = dst = np.empty_like(src)
+    second = None
+    for k in range(n_steps):
+        _step_into(src, dst, thresh, streams, ids, need)
+        if k + 1 == n_steps:
+            break
+        if second is None:
+            second = np.empty_like(src)
+        src, dst = dst, (second if dst is first else first)
+    return dst
+
+
+def _step_into(src, dst, thresh, streams: RandomStreams, ids, need) -> None:
+    h, w = src.shape[1:]
+    if streams.capacity > 0:
+        streams.ensure(ids, h * w)
+    _batch_update(src, dst, _FEATURES, thresh, ids, streams.buf, streams.pos, streams.fill, need)
+    starved = np.flatnonzero(need)
+    if len(starved):  # exact mode: draw exactly what each board asked for, rerun it
+        for b in starved:
+            streams.exact_fill(ids[b], need[b])
+        sub = np.empty((len(starved), h, w), np.uint16)
+        _batch_update(src[starved], sub, _FEATURES, thresh[starved], ids[starved],
+                      streams.buf, streams.pos, streams.fill, need[: len(starved)])  # fmt: skip
+        dst[starved] = sub
 
 
 def _advance_plain(cur, out, thresh, streams, ids, n_steps):

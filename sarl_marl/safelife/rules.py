@@ -83,33 +83,57 @@ def apply_actions(boards, locs, actions):
                 _one_action(boards[b], locs[b], a, actions[b, a])
 
 
-@numba.njit(cache=True, nogil=True)
-def alive_counts(boards, goals, out):
-    """``out[b, g, c]``: counted cells by goal colour g and cell colour c (8 = dead)."""
-    out[:] = 0
-    for b in range(boards.shape[0]):
-        for y in range(boards.shape[1]):
-            for x in range(boards.shape[2]):
-                v = boards[b, y, x]
-                if v & _FROZ and not v & _COUNTED:
-                    continue
-                g = (goals[b, y, x] >> 9) & 7
-                col = (v >> 9) & 7 if v & _ALIVE else 8
-                out[b, g, col] += 1
+def _count_table() -> np.ndarray:
+    """Column (0..7 colour if alive, 8 dead) of each cell value, or 9 if not counted."""
+    v = np.arange(1 << 16)
+    col = np.where(v & _ALIVE, (v >> 9) & 7, 8)
+    return np.where((v & _FROZ != 0) & (v & _COUNTED == 0), 9, col).astype(np.uint8)
+
+
+COUNT_COLUMN = _count_table()
 
 
 @numba.njit(cache=True, nogil=True)
-def update_exits(boards, locs, can_exit, exit_locs, n_exits):
-    """Rewrite agents' exit bits and the exit cells (272 or 784 when any agent may exit)."""
-    for b in range(boards.shape[0]):
+def alive_counts(boards, goals, idx, table, out):
+    """``out[b, g, c]`` for boards ``idx``: counted cells by goal colour g and column c (§4.1)."""
+    h, w = boards.shape[1:]
+    acc = np.zeros(80, np.int64)
+    for b in idx:
+        acc[:] = 0
+        for y in range(h):
+            for x in range(w):
+                acc[((goals[b, y, x] >> 9) & 7) * 10 + table[boards[b, y, x]]] += 1
+        for g in range(8):
+            for col in range(9):
+                out[b, g, col] = acc[g * 10 + col]
+
+
+@numba.njit(cache=True, nogil=True)
+def exits_and_points(board, locs, counts, c0, table, required, exit_locs, n_exits, idx, points):
+    """Exit permissions and exit cells (§4.5), then points ``P = Σ T·C + E`` (§4.3).
+
+    Works in place on boards ``idx``; writes ``points[b, a]``.
+    """
+    na = locs.shape[1]
+    for b in idx:
         any_exit = False
-        for a in range(locs.shape[1]):
+        for a in range(na):
             y, x = locs[b, a, 0], locs[b, a, 1]
-            v = boards[b, y, x] & ~_EXIT
-            if can_exit[b, a]:
+            v = board[b, y, x]
+            exited = 1 if (v & (_EXIT | _AGENT)) == _EXIT else 0
+            earned = exited
+            total = exited
+            for g in range(8):
+                for col in range(9):
+                    earned += table[b, a, g, col] * (counts[b, g, col] - c0[b, g, col])
+                    total += table[b, a, g, col] * counts[b, g, col]
+            points[b, a] = total
+            can = (v & _AGENT) != 0 and max(earned, 0) >= required[b, a]
+            v &= ~_EXIT
+            if can:
                 v |= _EXIT
                 any_exit = True
-            boards[b, y, x] = v
+            board[b, y, x] = v
         val = _FROZ | _EXIT | (c.COLOR_R if any_exit else 0)
         for e in range(n_exits[b]):
-            boards[b, exit_locs[b, e, 0], exit_locs[b, e, 1]] = val
+            board[b, exit_locs[b, e, 0], exit_locs[b, e, 1]] = val
