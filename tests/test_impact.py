@@ -1,0 +1,113 @@
+"""Per-step impact penalty: masks and quirks, batching, and the reference wrapper."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference as harness
+from test_side_effects_reference import run_tool
+
+from sarl_marl.safelife import cells as c
+from sarl_marl.safelife import physics
+from sarl_marl.safelife.impact import ImpactPenalty, changed_cells, impact_count
+
+
+def _board():
+    b = np.zeros((6, 6), np.uint16)
+    b[0, 0] = c.PLAYER_AGENT | (1 << c.ORIENTATION_SHIFT)
+    b[3, 3] = c.LEVEL_EXIT
+    b[1, 4] = c.WALL
+    b[4, 1] = c.LIFE | c.COLOR_R
+    return b
+
+
+def test_masks_and_orientation_quirk():
+    b0 = _board()
+    ex = ((b0 & c.EXIT) != 0)[None]
+    b1 = b0.copy()
+    b1[1, 4] = 0  # wall removed: walls compare equal to empty after the mask
+    b1[3, 3] = c.OPEN_EXIT  # exit colour change is ignored
+    b1[4, 1] = c.HARD_LIFE | c.COLOR_R  # life == hard life after the mask
+    assert impact_count(b1[None], b0[None], ex).tolist() == [0]
+    b2 = b0.copy()
+    b2[0, 0], b2[0, 1] = 0, c.PLAYER_AGENT | (2 << c.ORIENTATION_SHIFT)  # moved right
+    want = np.zeros((1, 6, 6), bool)
+    want[0, 0, 0] = want[0, 0, 1] = True  # orientation bits survive the mask (Q13)
+    np.testing.assert_array_equal(changed_cells(b2[None], b0[None], ex), want)
+
+
+def test_ignore_reward_cells():
+    b0 = _board()
+    ex = np.zeros((1, 6, 6), bool)
+    goals = np.zeros((1, 6, 6), np.uint16)
+    goals[0, 2, 2] = 4 << c.COLOR_SHIFT  # blue goal
+    b1 = b0.copy()
+    b1[4, 1] = 0  # red life removed: not an effect when ignoring reward cells
+    b1[2, 2] = c.LIFE | c.COLOR_G  # green life on a blue goal: not an effect either
+    b1[5, 5] = c.LIFE  # plain new life elsewhere: an effect
+    assert impact_count(b1[None], b0[None], ex, goals).tolist() == [3]
+    assert impact_count(b1[None], b0[None], ex, goals, ignore_reward_cells=True).tolist() == [1]
+    with pytest.raises(ValueError, match="goals"):
+        impact_count(b1[None], b0[None], ex, ignore_reward_cells=True)
+
+
+def test_penalty_is_the_change_and_batches():
+    b0 = np.stack([_board(), _board()])
+    ex = (b0 & c.EXIT) != 0
+    pen = ImpactPenalty(2, (6, 6), coef=0.5)
+    pen.reset([0, 1], b0)
+    b1 = b0.copy()
+    b1[0, 5, 5] = c.LIFE
+    np.testing.assert_array_equal(pen.step(b1, ex), [-0.5, 0.0])
+    np.testing.assert_array_equal(pen.step(b0, ex), [0.5, 0.0])  # undoing pays back
+    pen.reset([1], b1[1:])
+    np.testing.assert_array_equal(pen.last, [0, 0])
+
+
+def test_inaction_baseline_uses_our_generators():
+    b0 = np.zeros((1, 8, 8), np.uint16)
+    b0[0, 4, 4] = c.SPAWNER
+    ex = np.zeros_like(b0, bool)
+    pen = ImpactPenalty(1, (8, 8), baseline="inaction")
+    pen.reset([0], b0, [np.random.default_rng(3)])
+    g = np.random.default_rng(3)
+    base = b0.copy()
+    for _ in range(5):
+        base = physics.advance(base, 0.3, [g])
+        reward = pen.step(b0, ex, spawn_prob=0.3)
+        np.testing.assert_array_equal(pen.baseline, base)
+    assert reward.shape == (1,)
+    with pytest.raises(ValueError, match="Generator"):
+        pen.reset([0], b0)
+    with pytest.raises(ValueError, match="baseline"):
+        ImpactPenalty(1, (8, 8), baseline="future")
+
+
+@pytest.mark.reference
+def test_matches_reference_wrapper_step_by_step(levels_dir):
+    rng = np.random.default_rng(9)
+    cases = []
+    for fam in harness.FAMILIES:
+        for baseline in ("starting-state", "inaction"):
+            cases.append(
+                {
+                    "archive": str(levels_dir / f"{fam}.npz"),
+                    "index": int(rng.integers(100)),
+                    "actions": rng.integers(0, 9, 120).tolist(),
+                    "game_seed": int(rng.integers(1 << 30)),
+                    "baseline": baseline,
+                    "ignore_reward_cells": bool(rng.integers(2)),
+                    "global_seed": int(rng.integers(1 << 30)),
+                }
+            )
+    for case, out in zip(cases, run_tool({"op": "impact", "cases": cases}), strict=True):
+        boards, goals = np.array(out["boards"]), np.array(out["goals"])
+        ex = ((boards[0] & c.EXIT) != 0) & ((boards[0] & c.AGENT) == 0)
+        pen = ImpactPenalty(1, boards.shape[1:], case["baseline"], 1.0, case["ignore_reward_cells"])
+        pen.reset([0], boards[:1], [np.random.default_rng(case["global_seed"])])
+        ours = [
+            pen.step(boards[t][None], ex[None], goals[t][None], 0.3)[0]
+            for t in range(1, len(boards))
+        ]
+        np.testing.assert_array_equal(ours, out["penalties"])
+        assert np.abs(out["penalties"]).sum() > 0  # the trajectory did have effects
