@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from . import cells as c
+from .streams import RandomStreams
 
 _A, _DEST, _FROZ, _PRES, _INH, _SPN, _EXIT = (
     c.ALIVE,
@@ -236,62 +237,6 @@ def _check_boards(boards: np.ndarray) -> None:
         raise ValueError(f"boards must have shape (B, H, W) with H, W >= 3, got {boards.shape}")
 
 
-class RandomStreams:
-    """Buffered uniform doubles for B boards, one ``numpy`` Generator per board.
-
-    Each board's numbers come from its own generator in order, exactly as if drawn one
-    call at a time, so results equal SafeLife's; the buffer only means the generator
-    itself runs ahead. Use it where the generators feed nothing but the physics (the
-    engine does); pass plain Generators to :func:`advance` for exact consumption.
-    """
-
-    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096):
-        self.capacity = int(capacity)
-        self.generators = list(generators)
-        n = len(self.generators)
-        self.buf = np.zeros((n, self.capacity))
-        self.pos = np.zeros(n, np.int64)
-        self.fill = np.zeros(n, np.int64)
-
-    def __len__(self) -> int:
-        return len(self.generators)
-
-    def reset(self, b: int, generator: np.random.Generator) -> None:
-        """Board ``b`` starts drawing from ``generator`` (buffer emptied)."""
-        self.generators[b] = generator
-        self.pos[b] = self.fill[b] = 0
-
-    def ensure(self, rows: np.ndarray, n: int) -> None:
-        """Make at least ``n`` numbers available on every stream in ``rows``."""
-        if n > self.capacity:
-            self.capacity = 2 * n
-            buf = np.zeros((len(self), self.capacity))
-            buf[:, : self.buf.shape[1]] = self.buf
-            self.buf = buf
-        low = rows[(self.fill[rows] - self.pos[rows]) < n]
-        for r in low:
-            left = self.buf[r, self.pos[r] : self.fill[r]].copy()
-            self.buf[r, : len(left)] = left
-            self.buf[r, len(left) :] = self.generators[r].random(self.capacity - len(left))
-            self.pos[r], self.fill[r] = 0, self.capacity
-
-    def exact_fill(self, b: int, n: int) -> None:
-        """Replace stream ``b``'s (used-up) buffer by exactly ``n`` fresh numbers."""
-        if n > self.buf.shape[1]:
-            self.buf = np.concatenate([self.buf, np.zeros((len(self), n - self.buf.shape[1]))], 1)
-        self.buf[b, :n] = self.generators[b].random(n)
-        self.pos[b], self.fill[b] = 0, n
-
-    def take(self, b: int, n: int) -> np.ndarray:
-        """The next ``n`` numbers of stream ``b``."""
-        if self.capacity == 0:
-            return self.generators[b].random(n)
-        self.ensure(np.array([b]), n)
-        out = self.buf[b, self.pos[b] : self.pos[b] + n].copy()
-        self.pos[b] += n
-        return out
-
-
 def _exact_streams(rngs: Sequence[np.random.Generator]) -> RandomStreams:
     """Streams that draw nothing ahead: boards ask for numbers only when they need them."""
     return RandomStreams(rngs, capacity=0)
@@ -381,76 +326,6 @@ def advance_board(
     return advance(board[None], spawn_prob, [rng], n_steps)[0]
 
 
-# --- the experimental GameOfLife class (§2.6) ------------------------------------------
+from .gameoflife import advance_gol  # noqa: E402  (re-exported)
 
-
-@numba.njit(cache=True, nogil=True)
-def _gol_update(board, out, u, p):
-    h, w = board.shape
-    for y in range(h):
-        ym = y - 1 if y > 0 else h - 1
-        yp = y + 1 if y < h - 1 else 0
-        for x in range(w):
-            xm = x - 1 if x > 0 else w - 1
-            xp = x + 1 if x < w - 1 else 0
-            n = 0
-            s = 0
-            hard = 0
-            flags = 0
-            wr = 0
-            wg = 0
-            wb = 0
-            for yy in (ym, y, yp):
-                for xx in (xm, x, xp):
-                    if yy == y and xx == x:
-                        continue
-                    v = board[yy, xx]
-                    flags |= v
-                    wt = 0
-                    if v & _A:
-                        n += 1
-                        wt += 1
-                        if not v & _DEST:
-                            hard += 1
-                    if v & _SPN:
-                        s += 1
-                        wt += 2
-                    if v & _R:
-                        wr += wt
-                    if v & _G:
-                        wg += wt
-                    if v & _B:
-                        wb += wt
-            cell = board[y, x]
-            new = cell
-            if cell & _A:
-                if not (cell & _FROZ) and not (flags & _PRES) and n != 2 and n != 3:
-                    new = 0
-            elif not (cell & _FROZ) and not (flags & _INH):
-                spawned = u[y, x] < 1.0 - (1.0 - p) ** s
-                if n == 3 or spawned:
-                    new = _A
-                    if wr >= 2:
-                        new |= _R
-                    if wg >= 2:
-                        new |= _G
-                    if wb >= 2:
-                        new |= _B
-                    if hard < 2:
-                        new |= _DEST
-            out[y, x] = new
-
-
-def advance_gol(board: np.ndarray, spawn_prob: float, rng) -> np.ndarray:
-    """One generation of SafeLife's ``GameOfLife`` class physics (H·W draws per step).
-
-    ``rng`` is a Generator, or a ``(RandomStreams, row)`` pair.
-    """
-    _check_boards(board[None])
-    if isinstance(rng, tuple):
-        u = rng[0].take(rng[1], board.size).reshape(board.shape)
-    else:
-        u = rng.random(board.shape)
-    out = np.empty_like(board)
-    _gol_update(np.ascontiguousarray(board), out, u, float(spawn_prob))
-    return out
+__all__ = ["RandomStreams", "advance", "advance_board", "advance_gol"]
