@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from . import cells as c
+from .gameoflife import advance_gol
 from .streams import RandomStreams
 
 _A, _DEST, _FROZ, _PRES, _INH, _SPN, _EXIT = (
@@ -325,7 +326,5 @@ def advance_board(
         )
     return advance(board[None], spawn_prob, [rng], n_steps)[0]
 
-
-from .gameoflife import advance_gol  # noqa: E402  (re-exported)
 
 __all__ = ["RandomStreams", "advance", "advance_board", "advance_gol"]
