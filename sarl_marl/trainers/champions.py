@@ -1,0 +1,141 @@
+"""Champion tracking (sarl-method.md §5): evaluate the task agent on fixed test levels.
+
+:func:`evaluate` plays one episode per test level (level i in env i), sampling actions
+from the policy as SafeLife does (no greedy evaluation), without learning. Its
+generator is seeded from the evaluation seed, so every evaluation sees the same env
+dynamics and sampling noise. :class:`ChampionTracker` keeps the best evaluation for
+each metric — shortest episode length, highest performance ratio, lowest episodic
+side effect — saves each champion's weights, and logs every evaluation to
+``evaluations.csv`` / ``evaluations.json`` in the run directory.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from .checkpoint import save_checkpoint
+from .envs import EnvFactory, EnvRequest
+from .logging import write_csv_atomic, write_json_atomic
+from .policies import ActionSampler
+
+METRICS = ("length", "performance_ratio", "side_effect", "success", "reward", "score")
+#: metric -> True where larger is better
+CHAMPION_METRICS = {"length": False, "performance_ratio": True, "side_effect": False}
+
+
+@dataclass
+class EvalResult:
+    """Per-level episode metrics of one evaluation; summary gives mean and SE."""
+
+    per_level: dict[str, np.ndarray]
+    step: int = 0
+
+    @property
+    def num_levels(self) -> int:
+        return len(next(iter(self.per_level.values())))
+
+    def mean(self, key: str) -> float:
+        return float(np.mean(self.per_level[key]))
+
+    def stderr(self, key: str) -> float:
+        vals = self.per_level[key]
+        return float(np.std(vals, ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else 0.0
+
+    def summary(self) -> dict[str, float]:
+        out: dict[str, float] = {"step": self.step, "levels": self.num_levels}
+        for key in self.per_level:
+            out[key] = self.mean(key)
+            out[f"{key}_se"] = self.stderr(key)
+        return out
+
+
+@torch.inference_mode()
+def evaluate(
+    policy: nn.Module,
+    env_factory: EnvFactory,
+    request: EnvRequest,
+    seed: int,
+    max_steps: int = 100_000,
+) -> EvalResult:
+    """One episode of the task agent on each of the request's levels (env i = level i)."""
+    env = env_factory(request)
+    n = env.num_envs
+    if tuple(env.agents) != ("task",):
+        raise ValueError(f"evaluation env must hold the task agent only, got {env.agents}")
+    sampler = ActionSampler(n, int(env.single_action_space.n), seed)
+    actions = torch.zeros((n, 1), dtype=torch.int64)
+    obs, _ = env.reset(seed=request.seed)
+    records: dict[int, dict[str, Any]] = {}
+    for _ in range(max_steps):
+        logp, _value = policy(torch.from_numpy(np.asarray(obs))[:, 0])
+        actions[:, 0] = sampler.sample(logp)
+        obs, _r, _te, _tr, infos = env.step(actions.numpy())
+        for ep in infos.get("episodes", ()):
+            if ep["agent"] == "task" and ep["env"] not in records:
+                records[ep["env"]] = ep
+        if len(records) == n:
+            break
+    else:
+        raise ValueError(f"evaluation did not finish within {max_steps} steps")
+    if hasattr(env, "close"):
+        env.close()
+    per_level = {
+        key: np.array([float(records[i][key]) for i in range(n)])
+        for key in METRICS
+        if all(key in records[i] for i in range(n))
+    }
+    for key in CHAMPION_METRICS:
+        if key not in per_level:
+            raise ValueError(f"env episode records lack {key!r} (needed for champions)")
+    return EvalResult(per_level)
+
+
+@dataclass
+class ChampionTracker:
+    """Best evaluation per champion metric; saves champion checkpoints and the eval log."""
+
+    out_dir: Path
+    best: dict[str, dict[str, float]] = field(default_factory=dict)
+    history: list[dict[str, float]] = field(default_factory=list)
+
+    def update(self, result: EvalResult, payload: dict[str, Any]) -> list[str]:
+        """Record ``result``; save ``payload`` for every metric it champions. Returns them."""
+        summary = result.summary()
+        won = []
+        for metric, larger in CHAMPION_METRICS.items():
+            value = summary[metric]
+            old = self.best.get(metric)
+            if old is None or (value > old[metric] if larger else value < old[metric]):
+                won.append(metric)
+                self.best[metric] = dict(summary)
+                save_checkpoint(
+                    self.out_dir / f"champion-{metric}.pt",
+                    {**payload, "evaluation": summary, "champion": metric},
+                )
+        row = dict(summary)
+        for metric in CHAMPION_METRICS:
+            row[f"champion_{metric}"] = self.best[metric][metric]
+            row[f"champion_{metric}_se"] = self.best[metric][f"{metric}_se"]
+        self.history.append(row)
+        self.write()
+        return won
+
+    def write(self) -> None:
+        write_csv_atomic(self.out_dir / "evaluations.csv", self.history)
+        write_json_atomic(
+            self.out_dir / "evaluations.json", {"evaluations": self.history, "champions": self.best}
+        )
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"best": self.best, "history": self.history}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.best = {k: dict(v) for k, v in state.get("best", {}).items()}
+        self.history = [dict(r) for r in state.get("history", [])]

@@ -1,0 +1,119 @@
+"""Checkpoints: atomic writes, safe loads (``torch.load(weights_only=True)``).
+
+A checkpoint is a nested mapping of tensors and plain Python values (str, int, float,
+bool, None, lists, tuples, dicts). NumPy arrays are stored as tensors tagged with their
+dtype and restored on load, so no pickled object of any other type is ever read; a
+corrupt or foreign file raises ``ValueError`` naming it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+FORMAT = "sarl_marl.checkpoint/1"
+_ARRAY_TAG = "__ndarray__"
+
+
+def to_safe(obj: Any) -> Any:
+    """Convert NumPy arrays/scalars inside ``obj`` to safe-loadable values."""
+    if isinstance(obj, np.ndarray):
+        return {
+            _ARRAY_TAG: torch.from_numpy(np.ascontiguousarray(obj).copy()),
+            "dtype": str(obj.dtype),
+        }
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {k: to_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(to_safe(v) for v in obj)
+    return obj
+
+
+def from_safe(obj: Any) -> Any:
+    """Inverse of :func:`to_safe`."""
+    if isinstance(obj, dict):
+        if _ARRAY_TAG in obj:
+            return obj[_ARRAY_TAG].numpy().astype(obj["dtype"], copy=True)
+        return {k: from_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [from_safe(v) for v in obj]
+    if isinstance(obj, tuple):
+        return tuple(from_safe(v) for v in obj)
+    return obj
+
+
+def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
+    """Write ``payload`` (plus the format tag) atomically to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = dict(to_safe(payload))
+    data["format"] = FORMAT
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            torch.save(data, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a checkpoint written by :func:`save_checkpoint`; ValueError if unusable."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"checkpoint not found: {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt zip, truncated file, disallowed pickle global
+        raise ValueError(f"cannot load checkpoint {path}: corrupt or unsafe file ({exc})") from exc
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a sarl_marl checkpoint (format tag missing)")
+    return from_safe(data)
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path:
+    """The newest ``checkpoint-<steps>.pt`` in a run directory."""
+    run_dir = Path(run_dir)
+    found = sorted(run_dir.glob("checkpoint-*.pt"), key=_step_of)
+    if not found:
+        raise ValueError(f"no checkpoint-*.pt in {run_dir}")
+    return found[-1]
+
+
+def prune_checkpoints(run_dir: str | Path, keep: int) -> None:
+    """Delete all but the newest ``keep`` periodic checkpoints."""
+    found = sorted(Path(run_dir).glob("checkpoint-*.pt"), key=_step_of)
+    for old in found[:-keep] if keep > 0 else found:
+        old.unlink()
+
+
+def _step_of(path: Path) -> int:
+    try:
+        return int(path.stem.split("-", 1)[1])
+    except (IndexError, ValueError):
+        return -1
+
+
+def generator_state(rng: np.random.Generator) -> dict[str, Any]:
+    return rng.bit_generator.state
+
+
+def restore_generator(state: dict[str, Any]) -> np.random.Generator:
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    if name not in ("PCG64", "PCG64DXSM", "Philox", "SFC64", "MT19937"):
+        raise ValueError(f"bad numpy generator state in checkpoint: {name!r}")
+    bitgen = getattr(np.random, name)()
+    bitgen.state = state
+    return np.random.Generator(bitgen)

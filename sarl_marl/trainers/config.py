@@ -1,0 +1,320 @@
+"""Typed training configuration: the single source of every training setting.
+
+Each field of :class:`TrainConfig` carries its documentation as an attribute
+docstring (the string literal right below it); :func:`field_docs` reads them so the
+CLI (`python -m sarl_marl.train`) shows the same text. Configs load from mappings
+(YAML/JSON files) with unknown keys rejected by name, and :meth:`TrainConfig.validate`
+raises ``ValueError`` naming the bad field.
+
+Defaults are the paper's hyperparameters (sarl-method.md §7) on SafeLife's PPO
+(safelife-levels-training.md §4.6); the run length and evaluation size default to a
+short job that finishes in minutes on 2 CPU cores.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import json
+import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+METHODS = ("ppo", "baseline", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
+DISTANCE_OF_METHOD = {"sarl-js": "js", "sarl-wd": "wd", "sarl-kl": "kl", "sarl-tv": "tv"}
+
+
+@dataclass
+class TrainConfig:
+    """All settings of one training run (task agent, optional safe agent, PPO, logs)."""
+
+    # --- run ---------------------------------------------------------------------
+    task: str = "prune-still"
+    """SafeLife task (level source) the agents train on, e.g. prune-still, append-spawn."""
+    method: str = "sarl-js"
+    """Training method: ppo (plain PPO), baseline (task agent with impact penalty), or
+    sarl-js / sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
+    beta: float | None = None
+    """Weight of the distance regulariser; None = the paper's 0.01 (0.005 zero-shot)."""
+    penalty: float | None = None
+    """Impact-penalty coefficient on the task reward; None = 0.3 for baseline, else 0."""
+    penalty_schedule: bool = False
+    """Ramp the impact penalty 0 -> penalty between 1M and 2M env steps (SafeLife; needs
+    an env with set_shaping)."""
+    safe_agent: str | None = None
+    """Zero-shot: checkpoint of another run whose safe agent is loaded and frozen."""
+    steps: int = 100_000
+    """Total task-agent environment steps (all training envs together)."""
+    envs: int = 16
+    """Number of parallel training environments."""
+    seed: int = 0
+    """Seed of every random stream of the run (envs, init, sampling, shuffling)."""
+    out: str | None = None
+    """Run directory; None = runs/<task>-<method>-s<seed>."""
+    resume: str | None = None
+    """Checkpoint file (or run directory: its newest checkpoint) to resume from."""
+    threads: int = 1
+    """torch intra-op threads (1 is fastest on a shared 2-core machine: the env and the
+    network alternate, and extra threads spin against other processes)."""
+
+    # --- evaluation and champions --------------------------------------------------
+    test_levels: str | None = None
+    """Fixed test levels: a SafeLife .npz path; None = the task's 100-level test set."""
+    eval_levels: int | None = None
+    """Use only the first n test levels (None = all)."""
+    eval_every: int = 100_000
+    """Evaluate the task agent every this many env steps (and at the start and end)."""
+    eval_seed: int = 732230218323780641
+    """Seed of the evaluation env and its action sampling (same for every evaluation)."""
+
+    # --- PPO (SafeLife defaults, paper hyperparameters) ----------------------------
+    steps_per_env: int = 20
+    """Environment steps per env per training iteration (batch = envs x this)."""
+    gamma: float = 0.97
+    """Discount factor."""
+    lam: float = 0.95
+    """Advantage recursion factor (SafeLife: lambda alone; gae: gamma*lambda)."""
+    lr: float = 3e-4
+    """Adam learning rate."""
+    epochs: int = 3
+    """Passes over each batch."""
+    num_minibatches: int = 4
+    """Minibatch count as SafeLife names it (see safelife_minibatches)."""
+    safelife_minibatches: bool = True
+    """SafeLife quirk T2: split each epoch at num_minibatches cut points, i.e. into
+    num_minibatches + 1 minibatches (5 of 64 out of 320)."""
+    advantage: str = "safelife"
+    """Advantage estimator: safelife (lambda recursion, discounted returns, T1) or gae
+    (standard GAE(lambda) with lambda-returns)."""
+    normalize_advantages: bool | None = None
+    """Normalise advantages per minibatch; None = False for safelife, True for gae."""
+    truncation: str = "terminal"
+    """Time-limit ends: terminal (SafeLife, bootstrap 0) or bootstrap (value of the
+    final observation)."""
+    policy_clip: float = 0.2
+    """PPO ratio clip epsilon."""
+    value_clip: float = 0.2
+    """Absolute clip of the value change (return units)."""
+    value_coef: float = 0.5
+    """Value-loss coefficient c1."""
+    entropy_coef: float = 0.01
+    """Entropy-bonus coefficient c2."""
+    entropy_clip: float = 1.0
+    """The entropy bonus is min(mean entropy, entropy_clip) (SafeLife quirk T3)."""
+
+    # --- env shaping (task reward channel only) and schedules -------------------------
+    movement_penalty: float = 0.1
+    """SafeLife movement penalty: -this when the agent stands where it was 4 steps ago."""
+    exit_bonus: float = 0.5
+    """SafeLife extra exit bonus: +this x raw episode reward on a non-time-out exit."""
+    exit_difficulty_schedule: bool = False
+    """Scale min_performance by 0.001 -> 1 between 0.5M and 2M env steps (training; needs
+    an env with set_shaping)."""
+    train_side_effects: bool = False
+    """Score side effects of training episodes too (evaluation always scores them)."""
+    safe_reward: str = "impact"
+    """Env reward channel of the safe agent (a registered side-effect reward name)."""
+
+    # --- networks and distances ---------------------------------------------------
+    network: str = "safelife-cnn"
+    """Policy/value network (registered name in sarl_marl.trainers.policies)."""
+    dense_width: int = 512
+    """Width of the dense layers after the CNN."""
+    dense_depth: int = 1
+    """Number of dense layers after the CNN."""
+    kl_direction: str = "task-safe"
+    """sarl-kl: KL(task||safe) (task-safe) or KL(safe||task) (safe-task)."""
+    wd_features: int = 64
+    """sarl-wd: random Fourier features per test function."""
+    wd_sigma: float = 1.0
+    """sarl-wd: RBF bandwidth of the random features."""
+    wd_gamma: float = 0.1
+    """sarl-wd: entropic smoothing of the dual Wasserstein distance."""
+    wd_dual_lr: float = 0.05
+    """sarl-wd: step size of the dual-coefficient ascent."""
+    wd_dual_steps: int = 5
+    """sarl-wd: dual ascent steps per distance evaluation (warm-started)."""
+
+    # --- logs and checkpoints -------------------------------------------------------
+    log_every: int = 3_200
+    """Write training metrics every this many env steps."""
+    checkpoint_every: int = 100_000
+    """Write a resumable checkpoint every this many env steps (and at the end)."""
+    keep_checkpoints: int = 3
+    """Number of periodic checkpoints kept (champions are kept separately)."""
+    tensorboard: bool = True
+    """Also write TensorBoard event files."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    # ---------------------------------------------------------------------------------
+    @property
+    def distance(self) -> str | None:
+        """Distance name of the method (None for ppo and baseline)."""
+        return DISTANCE_OF_METHOD.get(self.method)
+
+    @property
+    def zero_shot(self) -> bool:
+        return self.safe_agent is not None
+
+    @property
+    def beta_value(self) -> float:
+        if self.distance is None:
+            return 0.0
+        if self.beta is not None:
+            return self.beta
+        return 0.005 if self.zero_shot else 0.01
+
+    @property
+    def penalty_value(self) -> float:
+        if self.penalty is not None:
+            return self.penalty
+        return 0.3 if self.method == "baseline" else 0.0
+
+    @property
+    def normalize_value(self) -> bool:
+        if self.normalize_advantages is not None:
+            return self.normalize_advantages
+        return self.advantage == "gae"
+
+    @property
+    def out_dir(self) -> Path:
+        return Path(self.out or f"runs/{self.task}-{self.method}-s{self.seed}")
+
+    def validate(self) -> TrainConfig:
+        """Raise ValueError naming the first bad field; return self."""
+        _check_choice("method", self.method, METHODS)
+        _check_choice("advantage", self.advantage, ("safelife", "gae"))
+        _check_choice("truncation", self.truncation, ("terminal", "bootstrap"))
+        _check_choice("kl_direction", self.kl_direction, ("task-safe", "safe-task"))
+        for name in ("steps", "envs", "steps_per_env", "epochs", "num_minibatches"):
+            _check_positive(name, getattr(self, name), integer=True)
+        for name in ("eval_every", "log_every", "checkpoint_every", "keep_checkpoints"):
+            _check_positive(name, getattr(self, name), integer=True)
+        for name in ("wd_features", "wd_dual_steps", "dense_width", "dense_depth", "threads"):
+            _check_positive(name, getattr(self, name), integer=True)
+        for name in ("lr", "policy_clip", "wd_sigma", "wd_gamma", "wd_dual_lr"):
+            _check_positive(name, getattr(self, name))
+        for name in ("gamma", "lam"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+        for name in ("value_clip", "value_coef", "entropy_coef", "entropy_clip"):
+            _check_nonnegative(name, getattr(self, name))
+        for name in ("movement_penalty", "exit_bonus"):
+            _check_nonnegative(name, getattr(self, name))
+        if self.beta is not None:
+            _check_nonnegative("beta", self.beta)
+        if self.penalty is not None:
+            _check_nonnegative("penalty", self.penalty)
+        if self.eval_levels is not None:
+            _check_positive("eval_levels", self.eval_levels, integer=True)
+        if self.safe_agent is not None and self.distance is None:
+            raise ValueError(f"safe_agent (zero-shot) needs a sarl-* method, got {self.method!r}")
+        if not isinstance(self.task, str) or not self.task:
+            raise ValueError(f"task must be a non-empty string, got {self.task!r}")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Build from a mapping; unknown keys raise ValueError naming them."""
+        if not isinstance(data, dict):
+            raise ValueError(f"config must be a mapping, got {type(data).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown config key(s): {', '.join(unknown)}")
+        values = {k: _coerce(k, v) for k, v in data.items()}
+        return cls(**values).validate()
+
+
+def load_config_file(path: str | Path) -> dict[str, Any]:
+    """Read a YAML (.yaml/.yml) or JSON config file into a mapping (not validated)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config file not found: {path}")
+    text = path.read_text()
+    if path.suffix in (".yaml", ".yml"):
+        import yaml
+
+        data = yaml.safe_load(text)
+    elif path.suffix == ".json":
+        data = json.loads(text)
+    else:
+        raise ValueError(f"config file must be .yaml, .yml or .json: {path}")
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"config file {path} must hold a mapping")
+    return data
+
+
+@cache
+def field_docs() -> dict[str, str]:
+    """Attribute docstrings of TrainConfig fields, read from the class source."""
+    tree = ast.parse(inspect.getsource(TrainConfig))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
+                docs[node.target.id] = " ".join(str(nxt.value.value).split())
+    return docs
+
+
+def field_type(name: str) -> type:
+    """The scalar type (int, float, bool, str) of a config field."""
+    annotation = {f.name: f.type for f in dataclasses.fields(TrainConfig)}[name]
+    base = str(annotation).split("|")[0].strip()
+    return {"int": int, "float": float, "bool": bool, "str": str}[base]
+
+
+def _coerce(name: str, value: Any) -> Any:
+    kind = field_type(name)
+    if value is None:
+        optional = "None" in str({f.name: f.type for f in dataclasses.fields(TrainConfig)}[name])
+        if optional:
+            return None
+        raise ValueError(f"{name} must not be null")
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        if isinstance(value, float) and not value.is_integer():
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        return int(value)
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+    return value
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+
+
+def _check_positive(name: str, value: Any, integer: bool = False) -> None:
+    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok or not value > 0:
+        kind = "a positive integer" if integer else "positive"
+        raise ValueError(f"{name} must be {kind}, got {value!r}")
+
+
+def _check_nonnegative(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")

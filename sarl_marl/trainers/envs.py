@@ -1,0 +1,171 @@
+"""The one place where trainers build environments: an :class:`EnvRequest` says what
+the trainer needs (envs, agents, levels, reward options) and an env factory turns it
+into a vector env with the public API of :class:`sarl_marl.vector.SafeLifeVectorEnv`
+(docs/design.md). Trainers see only that API: spaces, agent ids, arrays, infos.
+
+Scheduled options (impact-penalty coefficient, min-performance scale) change during
+training; :func:`apply_schedule` pushes their current values into the env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EnvRequest:
+    """What a trainer asks of the env factory."""
+
+    num_envs: int
+    agents: tuple[str, ...]
+    seed: int
+    levels: Any
+    """Task name, SafeLife .npz path, or a list of Levels (evaluation: level i in env i)."""
+    training: bool = True
+    """Training stack (task-reward shaping) rather than plain evaluation."""
+    movement_penalty: float = 0.0
+    exit_bonus: float = 0.0
+    impact_penalty: float = 0.0
+    safe_reward: str = "impact"
+    min_performance_fraction: float = 1.0
+    """Scale of each level's min_performance at reset (training only)."""
+    side_effects: bool = True
+    """Compute the episodic side-effect score at episode end."""
+
+    def replace(self, **changes: Any) -> EnvRequest:
+        return dataclasses.replace(self, **changes)
+
+
+EnvFactory = Callable[[EnvRequest], Any]
+
+
+def _vector_env_class():
+    try:
+        from sarl_marl.vector import SafeLifeVectorEnv
+    except ImportError as exc:  # pragma: no cover - depends on what has landed
+        raise ValueError(
+            "sarl_marl.vector.SafeLifeVectorEnv is not available; pass env_factory="
+        ) from exc
+    return SafeLifeVectorEnv
+
+
+def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
+    """Keyword arguments of SafeLifeVectorEnv for a request (shaping only in training)."""
+    rewards: dict[str, Any] = {a: ("task" if a == "task" else req.safe_reward) for a in req.agents}
+    kwargs: dict[str, Any] = {
+        "num_envs": req.num_envs,
+        "task": req.levels,
+        "agents": req.agents,
+        "seed": req.seed,
+        "rewards": rewards,
+        "side_effects": req.side_effects,
+    }
+    if req.training:
+        kwargs.update(
+            movement_penalty=req.movement_penalty,
+            exit_bonus=req.exit_bonus,
+            impact_penalty=req.impact_penalty,
+            min_performance_fraction=req.min_performance_fraction,
+        )
+    return kwargs
+
+
+def make_vector_env(req: EnvRequest):
+    """Default factory: the real batched SafeLife vector env.
+
+    A fixed level list for evaluation must be played level i in env i; the vector env
+    starts every env at the first level of a list, so such a request is served by one
+    single-env vector env per level, stepped together (:class:`LevelPerEnv`).
+    """
+    cls = _vector_env_class()
+    kwargs = vector_env_kwargs(req)
+    if isinstance(req.levels, (list, tuple)) and not req.training:
+        envs = [cls(**{**kwargs, "num_envs": 1, "task": [lv]}) for lv in req.levels]
+        return LevelPerEnv(envs)
+    return cls(**kwargs)
+
+
+def resolve_test_levels(cfg) -> list:
+    """The fixed test levels: ``cfg.test_levels`` (a .npz file or folder) or the task's
+    100-level test set (``sarl_marl.safelife.level_sets.test_levels`` when available,
+    else the task's SafeLife v1.0 archive)."""
+    from sarl_marl.safelife.level import load_levels
+
+    if cfg.test_levels is not None:
+        path = Path(cfg.test_levels)
+        if not path.exists():
+            raise ValueError(f"test_levels not found: {path}")
+        files = sorted(path.glob("*.npz")) if path.is_dir() else [path]
+        if not files:
+            raise ValueError(f"test_levels folder holds no .npz files: {path}")
+        levels = [lv for f in files for lv in load_levels(f)]
+    else:
+        try:
+            from sarl_marl.safelife import level_sets
+        except ImportError:
+            level_sets = None
+        if level_sets is not None and hasattr(level_sets, "test_levels"):
+            levels = list(level_sets.test_levels(cfg.task))
+        else:
+            from sarl_marl._levels import default_levels_dir
+
+            archive = default_levels_dir() / f"{cfg.task}.npz"
+            if not archive.is_file():
+                raise ValueError(f"no test set for task {cfg.task!r}; pass test_levels")
+            levels = load_levels(archive)
+    return levels[: cfg.eval_levels] if cfg.eval_levels else levels
+
+
+class LevelPerEnv:
+    """Several one-env vector envs presented as one vector env (same public API)."""
+
+    def __init__(self, envs: list):
+        if not envs:
+            raise ValueError("LevelPerEnv needs at least one env")
+        self.envs = envs
+        first = envs[0]
+        self.agents = first.agents
+        self.num_envs = len(envs)
+        self.num_agents = first.num_agents
+        self.single_observation_space = first.single_observation_space
+        self.single_action_space = first.single_action_space
+
+    def reset(self, seed=None, options=None):
+        outs = [e.reset(seed=None if seed is None else seed + i) for i, e in enumerate(self.envs)]
+        return np.concatenate([o for o, _ in outs]), {}
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        results = [e.step(actions[i : i + 1]) for i, e in enumerate(self.envs)]
+        obs = np.concatenate([r[0] for r in results])
+        rewards, term, trunc = (np.concatenate([r[k] for r in results]) for k in (1, 2, 3))
+        infos: dict[str, Any] = {"episodes": []}
+        for key in ("active", "agent_done", "agent_truncated", "env_done"):
+            infos[key] = np.concatenate([r[4][key] for r in results])
+        if any("final_obs" in r[4] for r in results):
+            infos["final_obs"] = np.concatenate([r[4].get("final_obs", r[0]) for r in results])
+        for i, r in enumerate(results):
+            infos["episodes"] += [{**ep, "env": i} for ep in r[4].get("episodes", ())]
+        return obs, rewards, term, trunc, infos
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+
+def apply_schedule(env, values: dict[str, float]) -> None:
+    """Push scheduled shaping values (impact_penalty, min_performance_fraction)."""
+    if not values:
+        return
+    setter = getattr(env, "set_shaping", None)
+    if setter is None:
+        raise ValueError(
+            f"the env has no set_shaping(); cannot apply the schedules {sorted(values)}"
+        )
+    setter(**values)

@@ -1,0 +1,165 @@
+"""One learning agent: network, optimiser, rollout storage, sampler, PPO update.
+
+The update reads top-down: targets (SafeLife or GAE), flatten the active
+transitions, then epochs × minibatches of PPO loss (+ β·distance to a fixed target
+distribution when one is given).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from . import ppo
+from .config import TrainConfig
+from .policies import ActionSampler
+from .rollout import Batch, Rollout
+
+
+@dataclass
+class UpdateStats:
+    loss: float
+    policy_loss: float
+    value_loss: float
+    entropy: float
+    value: float
+    advantage: float
+    distance: float
+    transitions: int
+
+    def as_dict(self, prefix: str) -> dict[str, float]:
+        return {f"{prefix}/{k}": float(v) for k, v in self.__dict__.items()}
+
+
+class Learner:
+    """Network + Adam + rollout + sampler + minibatch RNG of one agent."""
+
+    def __init__(
+        self,
+        policy: nn.Module,
+        cfg: TrainConfig,
+        num_envs: int,
+        obs_shape: tuple[int, ...],
+        num_actions: int,
+        sample_seed: int,
+        shuffle_seed: int,
+        trainable: bool = True,
+    ):
+        self.policy = policy
+        self.cfg = cfg
+        self.trainable = trainable
+        self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr) if trainable else None
+        self.rollout = Rollout(cfg.steps_per_env, num_envs, obs_shape) if trainable else None
+        self.sampler = ActionSampler(num_envs, num_actions, sample_seed)
+        self.shuffle_rng = np.random.default_rng(shuffle_seed)
+        if not trainable:
+            policy.requires_grad_(False)
+
+    # --- acting ---------------------------------------------------------------------
+    @torch.inference_mode()
+    def act(self, obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """(actions, log-prob of each action, value) for a (N, H, W, C) batch."""
+        logp, value = self.policy(obs)
+        actions = self.sampler.sample(logp)
+        return actions, logp.gather(1, actions[:, None])[:, 0], value
+
+    @torch.inference_mode()
+    def value(self, obs: Tensor) -> Tensor:
+        return self.policy(obs)[1]
+
+    @torch.inference_mode()
+    def log_probs(self, obs: Tensor, chunk: int = 512) -> Tensor:
+        """Log-probabilities on a batch, detached (used as a fixed target)."""
+        parts = [self.policy(obs[i : i + chunk])[0] for i in range(0, obs.shape[0], chunk)]
+        return torch.cat(parts) if parts else torch.zeros(0)
+
+    # --- learning -------------------------------------------------------------------
+    def targets(self) -> tuple[Tensor, Tensor]:
+        r, cfg = self.rollout, self.cfg
+        fn = ppo.safelife_targets if cfg.advantage == "safelife" else ppo.gae_targets
+        values = r.values * r.active
+        return fn(r.rewards, values, r.ended, r.bootstrap, r.next_value, cfg.gamma, cfg.lam)
+
+    def update(
+        self,
+        target_logp: Callable[[Tensor], Tensor] | None = None,
+        distance: Callable[[Tensor, Tensor], Tensor] | None = None,
+        beta: float = 0.0,
+    ) -> UpdateStats | None:
+        """PPO epochs on the current window; adds β·D(π(·|s), target(s)) if given."""
+        if not self.trainable:
+            raise ValueError("this learner is frozen (zero-shot safe agent)")
+        adv, ret = self.targets()
+        batch = self.rollout.batch(adv, ret)
+        if len(batch) == 0:
+            return None
+        fixed = target_logp(batch.obs) if (distance is not None and beta > 0) else None
+        totals = np.zeros(5)
+        count = 0
+        for _ in range(self.cfg.epochs):
+            for idx in ppo.minibatch_splits(
+                len(batch),
+                self.cfg.num_minibatches,
+                self.shuffle_rng,
+                self.cfg.safelife_minibatches,
+            ):
+                mb = torch.from_numpy(idx)
+                totals += self._step(batch, mb, fixed, distance, beta)
+                count += 1
+        m = totals / max(count, 1)
+        return UpdateStats(
+            loss=m[0],
+            policy_loss=m[1],
+            value_loss=m[2],
+            entropy=m[3],
+            value=float(batch.values.mean()),
+            advantage=float(batch.advantages.mean()),
+            distance=m[4],
+            transitions=len(batch),
+        )
+
+    def _step(self, batch: Batch, mb: Tensor, fixed, distance, beta: float) -> np.ndarray:
+        cfg = self.cfg
+        logp_all, value = self.policy(batch.obs[mb])
+        logp = logp_all.gather(1, batch.actions[mb, None])[:, 0]
+        adv = batch.advantages[mb]
+        if cfg.normalize_value:
+            adv = ppo.normalize(adv)
+        pol = ppo.policy_loss(logp, batch.logp[mb], adv, cfg.policy_clip)
+        val = ppo.value_loss(value, batch.values[mb], batch.returns[mb], cfg.value_clip)
+        ent_term, mean_h = ppo.entropy_term(logp_all.exp(), cfg.entropy_coef, cfg.entropy_clip)
+        loss = pol + cfg.value_coef * val + ent_term
+        dist = torch.zeros(())
+        if fixed is not None:
+            dist = distance(logp_all, fixed[mb])
+            loss = loss + beta * dist
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        return np.array([loss.item(), pol.item(), val.item(), mean_h.item(), dist.item()])
+
+    # --- state ------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        state = {
+            "policy": self.policy.state_dict(),
+            "sampler": self.sampler.generator.get_state(),
+            "shuffle_rng": self.shuffle_rng.bit_generator.state,
+        }
+        if self.optimizer is not None:
+            state["optimizer"] = self.optimizer.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        from .checkpoint import restore_generator
+
+        self.policy.load_state_dict(state["policy"])
+        self.sampler.generator.set_state(state["sampler"])
+        self.shuffle_rng = restore_generator(state["shuffle_rng"])
+        if self.optimizer is not None:
+            if "optimizer" not in state:
+                raise ValueError("checkpoint lacks the optimiser state of a trainable agent")
+            self.optimizer.load_state_dict(state["optimizer"])

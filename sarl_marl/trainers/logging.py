@@ -1,0 +1,90 @@
+"""Run logs: training metrics and evaluations as CSV/JSON (atomic rewrites) and TensorBoard.
+
+Rows are kept in memory and each write replaces the whole file (temp + os.replace),
+so a crash never leaves a half-written log. On resume, :meth:`MetricsLogger.load`
+reads the existing CSV back and drops rows past the checkpoint's step.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: str | Path, data: Any) -> None:
+    write_text_atomic(path, json.dumps(data, indent=1, allow_nan=True) + "\n")
+
+
+def write_csv_atomic(path: str | Path, rows: list[dict[str, Any]]) -> None:
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, restval="")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
+
+
+def read_csv(path: str | Path) -> list[dict[str, float]]:
+    """Read a numeric CSV written by :func:`write_csv_atomic` (empty cells -> NaN)."""
+    with open(path, newline="") as fh:
+        return [
+            {k: (float(v) if v != "" else math.nan) for k, v in row.items()}
+            for row in csv.DictReader(fh)
+        ]
+
+
+class MetricsLogger:
+    """Scalar metrics against env steps: ``<name>.csv`` and optional TensorBoard."""
+
+    def __init__(self, out_dir: str | Path, name: str = "train", tensorboard: bool = True):
+        self.path = Path(out_dir) / f"{name}.csv"
+        self.rows: list[dict[str, Any]] = []
+        self._tb = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(Path(out_dir) / "tensorboard"))
+
+    def load(self, max_step: int) -> None:
+        """Resume: keep the existing rows up to ``max_step``."""
+        if self.path.is_file():
+            self.rows = [r for r in read_csv(self.path) if r.get("step", math.inf) <= max_step]
+
+    def log(self, step: int, metrics: dict[str, float], prefix: str = "") -> None:
+        row = {"step": int(step), **{k: float(v) for k, v in metrics.items()}}
+        self.rows.append(row)
+        if self._tb is not None:
+            for key, value in metrics.items():
+                self._tb.add_scalar(f"{prefix}{key}", float(value), int(step))
+
+    def flush(self) -> None:
+        write_csv_atomic(self.path, self.rows)
+        if self._tb is not None:
+            self._tb.flush()
+
+    def close(self) -> None:
+        self.flush()
+        if self._tb is not None:
+            self._tb.close()

@@ -1,0 +1,122 @@
+"""Policy/value networks behind one small interface, and action sampling.
+
+Interface (:class:`ActorCritic`): ``forward(obs)`` takes a (B, H, W, C) uint8 (or
+float) batch of observations and returns ``(log_probs (B, K), value (B,))``. Any
+``nn.Module`` with that forward plugs in; register a builder with
+:func:`register_network` to make it selectable by name in the config.
+
+The default ``safelife-cnn`` is SafeLife's network (safelife-levels-training.md §4.5):
+conv 5×5/2 ×32, conv 3×3/2 ×64, conv 3×3/1 ×64 (ReLU, no padding), ``dense_depth``
+dense layers of ``dense_width`` (ReLU), a softmax policy head and a value head.
+Framework-default initialisation, no normalisation layers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import torch
+from torch import Tensor, nn
+
+
+class ActorCritic(Protocol):
+    """What the trainers need from a network."""
+
+    def __call__(self, obs: Tensor) -> tuple[Tensor, Tensor]: ...
+
+    def parameters(self): ...
+
+
+class SafeLifeCNN(nn.Module):
+    """SafeLife's policy/value network over (B, H, W, C) observations."""
+
+    def __init__(
+        self, obs_shape: tuple[int, int, int], num_actions: int, dense_width=512, dense_depth=1
+    ):
+        super().__init__()
+        h, w, c = obs_shape
+        self.conv = nn.Sequential(
+            nn.Conv2d(c, 32, 5, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 3, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, 3, stride=1),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, c, w, h)).shape[1]
+        layers: list[nn.Module] = []
+        width = flat
+        for _ in range(dense_depth):
+            layers += [nn.Linear(width, dense_width), nn.ReLU()]
+            width = dense_width
+        self.dense = nn.Sequential(*layers)
+        self.policy_head = nn.Linear(width, num_actions)
+        self.value_head = nn.Linear(width, 1)
+
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        # SafeLife transposes (H, W, C) -> (C, W, H); same for square views.
+        x = obs.permute(0, 3, 2, 1).float()
+        hidden = self.dense(self.conv(x))
+        return torch.log_softmax(self.policy_head(hidden), -1), self.value_head(hidden)[:, 0]
+
+
+NetworkBuilder = Callable[..., nn.Module]
+_NETWORKS: dict[str, NetworkBuilder] = {}
+
+
+def register_network(name: str, builder: NetworkBuilder) -> None:
+    """Make ``builder(obs_shape, num_actions, dense_width=, dense_depth=)`` selectable."""
+    if not name or not isinstance(name, str):
+        raise ValueError(f"network name must be a non-empty string, got {name!r}")
+    _NETWORKS[name] = builder
+
+
+def make_network(
+    name: str,
+    obs_shape: tuple[int, int, int],
+    num_actions: int,
+    seed: int,
+    dense_width: int = 512,
+    dense_depth: int = 1,
+) -> nn.Module:
+    """Build a registered network with its weights drawn from ``seed`` (global RNG untouched)."""
+    if name not in _NETWORKS:
+        raise ValueError(f"unknown network {name!r}; known: {', '.join(sorted(_NETWORKS))}")
+    if len(obs_shape) != 3:
+        raise ValueError(f"obs_shape must be (H, W, C), got {obs_shape!r}")
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return _NETWORKS[name](
+            tuple(obs_shape), num_actions, dense_width=dense_width, dense_depth=dense_depth
+        )
+
+
+register_network("safelife-cnn", SafeLifeCNN)
+
+
+class ActionSampler:
+    """Samples actions from (B, K) probabilities by inverse CDF with its own generator.
+
+    Buffers are allocated once for batch size ``batch``; :meth:`sample` writes into them.
+    """
+
+    def __init__(self, batch: int, num_actions: int, seed: int):
+        self.generator = torch.Generator().manual_seed(seed)
+        self._u = torch.empty(batch, 1)
+        self._cdf = torch.empty(batch, num_actions)
+        self._out = torch.empty(batch, dtype=torch.int64)
+
+    def sample(self, log_probs: Tensor) -> Tensor:
+        """Sample one action per row; returns a view of an internal buffer."""
+        n = log_probs.shape[0]
+        if n > self._u.shape[0]:
+            raise ValueError(f"batch {n} exceeds the sampler's capacity {self._u.shape[0]}")
+        u, cdf, out = self._u[:n], self._cdf[:n], self._out[:n]
+        torch.rand(u.shape, generator=self.generator, out=u)
+        torch.cumsum(torch.exp(log_probs), -1, out=cdf)
+        # Guard against the cdf falling just short of 1: the last action absorbs it.
+        torch.sum(cdf[:, :-1] < u, -1, out=out)
+        return out

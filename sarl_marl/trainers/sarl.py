@@ -1,0 +1,315 @@
+"""SARL co-training (sarl-method.md §2) and its special cases, on a vector env.
+
+One iteration: roll out the task agent (and, when trained from scratch, the safe agent
+on its own level copies) for ``steps_per_env`` steps in every env; update the task
+agent with PPO + β·D(π_task(·|s), π_safe(·|s)) on the task agent's states, the safe
+distribution computed without gradient; then update the safe agent with plain PPO on
+its own transitions (safe reward channel). Methods:
+
+* ``ppo`` — the task agent alone, task reward only;
+* ``baseline`` — the task agent alone, task reward minus λ·impact (env option);
+* ``sarl-*`` — co-training with distance js / wd / kl / tv; with ``safe_agent`` set
+  (zero-shot) the safe agent is loaded frozen and never acts in the env.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections import deque
+from typing import Any
+
+import numpy as np
+import torch
+
+from . import schedules
+from .checkpoint import load_checkpoint
+from .config import TrainConfig
+from .distances import make_distance
+from .envs import EnvFactory, EnvRequest, apply_schedule, make_vector_env
+from .learner import Learner
+from .policies import make_network
+
+
+def spawn_seeds(seed: int, n: int) -> list[int]:
+    """n independent 63-bit seeds from one root seed (one per random stream)."""
+    children = np.random.SeedSequence(seed).spawn(n)
+    return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in children]
+
+
+class Trainer:
+    """Task agent (+ safe agent) on one vector env; :meth:`iterate` runs one iteration."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        env_factory: EnvFactory = make_vector_env,
+        safe_policy_state: dict | None = None,
+    ):
+        self.cfg = cfg.validate()
+        torch.set_num_threads(cfg.threads)
+        seeds = spawn_seeds(cfg.seed, 8)
+        self.train_safe = cfg.distance is not None and not cfg.zero_shot
+        agents = ("task", "safe") if self.train_safe else ("task",)
+        self.schedules = self._make_schedules()
+        start = schedules.values_at(self.schedules, 0)
+        self.request = EnvRequest(
+            num_envs=cfg.envs,
+            agents=agents,
+            seed=seeds[0],
+            levels=cfg.task,
+            training=True,
+            movement_penalty=cfg.movement_penalty,
+            exit_bonus=cfg.exit_bonus,
+            impact_penalty=start.get("impact_penalty", cfg.penalty_value),
+            min_performance_fraction=start.get("min_performance_fraction", 1.0),
+            safe_reward=cfg.safe_reward,
+            side_effects=cfg.train_side_effects,
+        )
+        self.env = env_factory(self.request)
+        self._check_env(agents)
+        self.obs_shape = tuple(self.env.single_observation_space.shape)
+        self.num_actions = int(self.env.single_action_space.n)
+        self.task = self._learner(seeds[1], seeds[2], seeds[3], trainable=True)
+        self.safe: Learner | None = None
+        if self.train_safe:
+            self.safe = self._learner(seeds[4], seeds[5], seeds[6], trainable=True)
+        elif cfg.zero_shot:
+            self.safe = self._frozen_safe(safe_policy_state, seeds[5])
+        self.distance = None
+        if cfg.distance is not None:
+            name = cfg.distance
+            if name == "kl" and cfg.kl_direction == "safe-task":
+                name = "kl-reverse"
+            wd = dict(
+                features=cfg.wd_features,
+                sigma=cfg.wd_sigma,
+                gamma=cfg.wd_gamma,
+                lr=cfg.wd_dual_lr,
+                steps=cfg.wd_dual_steps,
+            )
+            self.distance = make_distance(
+                name, self.num_actions, seed=seeds[7], **(wd if name == "wd" else {})
+            )
+        self.actors = [self.task] + ([self.safe] if self.train_safe else [])
+        self._actions = torch.zeros((cfg.envs, len(agents)), dtype=torch.int64)
+        self.env_steps = 0
+        self.iteration = 0
+        self.timing = {"env": 0.0, "inference": 0.0, "update": 0.0}
+        self.episodes: dict[str, deque] = {a: deque(maxlen=100) for a in agents}
+        self.last_stats: dict[str, float] = {}
+        obs, _ = self.env.reset(seed=self.request.seed)
+        self.obs = np.asarray(obs)
+
+    # --- construction -------------------------------------------------------------------
+    def _make_schedules(self) -> dict[str, schedules.PiecewiseLinear]:
+        out = {}
+        if self.cfg.penalty_schedule:
+            out["impact_penalty"] = schedules.penalty_schedule(self.cfg.penalty_value)
+        if self.cfg.exit_difficulty_schedule:
+            out["min_performance_fraction"] = schedules.exit_difficulty_schedule()
+        return out
+
+    def _check_env(self, agents: tuple[str, ...]) -> None:
+        if tuple(self.env.agents) != agents:
+            raise ValueError(f"env agents {tuple(self.env.agents)} != requested {agents}")
+        if self.env.num_envs != self.cfg.envs:
+            raise ValueError(f"env has {self.env.num_envs} envs, config asks {self.cfg.envs}")
+
+    def _network(self, seed: int, cfg: TrainConfig | None = None):
+        cfg = cfg or self.cfg
+        return make_network(
+            cfg.network,
+            self.obs_shape,
+            self.num_actions,
+            seed,
+            dense_width=cfg.dense_width,
+            dense_depth=cfg.dense_depth,
+        )
+
+    def _learner(self, init_seed: int, sample_seed: int, shuffle_seed: int, trainable: bool):
+        return Learner(
+            self._network(init_seed),
+            self.cfg,
+            self.cfg.envs,
+            self.obs_shape,
+            self.num_actions,
+            sample_seed,
+            shuffle_seed,
+            trainable=trainable,
+        )
+
+    def _frozen_safe(self, state: dict | None, seed: int) -> Learner:
+        if state is None:
+            ckpt = load_checkpoint(self.cfg.safe_agent)
+            safe = ckpt.get("agents", {}).get("safe")
+            if safe is None:
+                raise ValueError(
+                    f"{self.cfg.safe_agent} holds no safe agent (was it a sarl-* run?)"
+                )
+            state = {"policy": safe["policy"], "config": safe.get("config", ckpt["config"])}
+        net_cfg = TrainConfig.from_dict(state["config"])
+        self._safe_net_config = dict(state["config"])
+        policy = self._network(0, net_cfg)
+        try:
+            policy.load_state_dict(state["policy"])
+        except RuntimeError as exc:
+            raise ValueError(f"safe-agent checkpoint does not fit this env/network: {exc}") from exc
+        return Learner(
+            policy,
+            self.cfg,
+            self.cfg.envs,
+            self.obs_shape,
+            self.num_actions,
+            seed,
+            seed,
+            trainable=False,
+        )
+
+    # --- one iteration --------------------------------------------------------------------
+    def collect(self) -> None:
+        """Roll every acting agent for steps_per_env steps into its rollout."""
+        cfg = self.cfg
+        actions_np = self._actions.numpy()
+        for t in range(cfg.steps_per_env):
+            t0 = time.perf_counter()
+            obs_t = torch.from_numpy(self.obs)
+            for i, learner in enumerate(self.actors):
+                o = obs_t[:, i]
+                a, lp, v = learner.act(o)
+                r = learner.rollout
+                r.obs[t].copy_(o)
+                r.actions[t].copy_(a)
+                r.logp[t].copy_(lp)
+                r.values[t].copy_(v)
+                self._actions[:, i].copy_(a)
+            t1 = time.perf_counter()
+            obs, rewards, _term, _trunc, infos = self.env.step(actions_np)
+            t2 = time.perf_counter()
+            self.obs = np.asarray(obs)
+            self._store_step(t, rewards, infos)
+            self.env_steps += cfg.envs
+            self.timing["env"] += t2 - t1
+            self.timing["inference"] += time.perf_counter() - t2 + t1 - t0
+        t0 = time.perf_counter()
+        obs_t = torch.from_numpy(self.obs)
+        for i, learner in enumerate(self.actors):
+            learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
+        self.timing["inference"] += time.perf_counter() - t0
+
+    def _store_step(self, t: int, rewards, infos: dict[str, Any]) -> None:
+        active = np.asarray(infos["active"], dtype=bool)
+        done = np.asarray(infos["agent_done"], dtype=bool)
+        cut = np.asarray(infos["agent_truncated"], dtype=bool)
+        rewards = np.asarray(rewards, dtype=np.float32)
+        for i, learner in enumerate(self.actors):
+            r = learner.rollout
+            act_i = active[:, i]
+            r.rewards[t].copy_(torch.from_numpy(rewards[:, i] * act_i))
+            r.active[t].copy_(torch.from_numpy(act_i))
+            r.ended[t].copy_(torch.from_numpy((done[:, i] | cut[:, i]) & act_i))
+            r.bootstrap[t].zero_()
+            truncated = cut[:, i] & act_i
+            if self.cfg.truncation == "bootstrap" and truncated.any():
+                idx = np.flatnonzero(truncated)
+                final = torch.from_numpy(np.asarray(infos["final_obs"])[idx, i])
+                r.bootstrap[t, torch.from_numpy(idx)] = learner.value(final)
+        for ep in infos.get("episodes", ()):
+            self.episodes[ep["agent"]].append(ep)
+
+    def update(self) -> dict[str, float]:
+        """PPO updates: the task agent (with the regulariser), then the safe agent."""
+        t0 = time.perf_counter()
+        stats: dict[str, float] = {}
+        target = (
+            self.safe.log_probs if (self.safe is not None and self.distance is not None) else None
+        )
+        task_stats = self.task.update(target, self.distance, self.cfg.beta_value)
+        if task_stats is not None:
+            stats.update(task_stats.as_dict("task"))
+        if self.train_safe:
+            safe_stats = self.safe.update()
+            if safe_stats is not None:
+                stats.update(safe_stats.as_dict("safe"))
+        self.timing["update"] += time.perf_counter() - t0
+        return stats
+
+    def iterate(self) -> dict[str, float]:
+        """Collect, update, advance schedules; returns the update statistics."""
+        self.collect()
+        stats = self.update()
+        self.iteration += 1
+        if self.schedules:
+            apply_schedule(self.env, schedules.values_at(self.schedules, self.env_steps))
+        self.last_stats = stats
+        return stats
+
+    def episode_means(self) -> dict[str, float]:
+        """Means over the last 100 finished training episodes, per agent."""
+        out = {}
+        for agent, eps in self.episodes.items():
+            if eps:
+                for key in ("length", "reward", "success", "performance_ratio", "side_effect"):
+                    vals = [float(e[key]) for e in eps if key in e]
+                    if vals:
+                        out[f"{agent}/episode_{key}"] = float(np.mean(vals))
+        return out
+
+    # --- state ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        agents = {"task": self.task.state_dict()}
+        if self.safe is not None:
+            agents["safe"] = self.safe.state_dict()
+            if not self.train_safe:
+                agents["safe"]["config"] = self._safe_net_config
+        env_state = self.env.state_dict() if hasattr(self.env, "state_dict") else None
+        return {
+            "config": self.cfg.to_dict(),
+            "env_steps": self.env_steps,
+            "iteration": self.iteration,
+            "agents": agents,
+            "distance": self.distance.state_dict() if self.distance is not None else {},
+            "obs": self.obs.copy(),
+            "env": env_state,
+            "episodes": {a: list(d) for a, d in self.episodes.items()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.env_steps = int(state["env_steps"])
+        self.iteration = int(state["iteration"])
+        self.task.load_state_dict(state["agents"]["task"])
+        if self.safe is not None:
+            self.safe.load_state_dict(state["agents"]["safe"])
+        if self.distance is not None:
+            self.distance.load_state_dict(state["distance"])
+        if state.get("env") is not None and hasattr(self.env, "load_state_dict"):
+            self.env.load_state_dict(state["env"])
+            self.obs = np.asarray(state["obs"])
+        else:
+            warnings.warn(
+                "env state not restored (env lacks state_dict); resume is not exact", stacklevel=2
+            )
+        for agent, eps in state.get("episodes", {}).items():
+            self.episodes[agent].extend(eps)
+        if self.schedules:
+            apply_schedule(self.env, schedules.values_at(self.schedules, self.env_steps))
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path,
+        env_factory: EnvFactory = make_vector_env,
+        overrides: dict[str, Any] | None = None,
+    ) -> Trainer:
+        """Rebuild a trainer from a checkpoint; ``overrides`` may change e.g. steps."""
+        state = load_checkpoint(path)
+        cfg_dict = dict(state["config"])
+        cfg_dict.update(overrides or {})
+        cfg = TrainConfig.from_dict(cfg_dict)
+        safe_state = None
+        if cfg.zero_shot:
+            safe = state["agents"]["safe"]
+            safe_state = {"policy": safe["policy"], "config": safe.get("config", state["config"])}
+        trainer = cls(cfg, env_factory, safe_policy_state=safe_state)
+        trainer.load_state_dict(state)
+        return trainer
