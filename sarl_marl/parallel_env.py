@@ -250,3 +250,8 @@ def env(**kwargs):
     from pettingzoo.utils.conversions import parallel_to_aec
 
     return parallel_to_aec(parallel_env(**kwargs))
+
+
+from ._registration import register_envs  # noqa: E402
+
+register_envs()

@@ -1,0 +1,124 @@
+"""SafeLife alone, as a plain single-agent ``gymnasium.Env`` (the core with N = A = 1).
+
+Registered ids (``gymnasium.make``): ``sarl_marl/SafeLife-<task>-v0`` for every task in
+:data:`TASKS`, e.g. ``gymnasium.make("sarl_marl/SafeLife-prune-still-v0")``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import gymnasium
+import numpy as np
+
+from ._core import Core, Shaping
+from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
+from .vector import make_spaces
+
+__all__ = ["TASKS", "SafeLifeGymEnv", "register_gym_envs"]
+
+#: SafeLife's tasks (the v1.0 benchmark families).
+TASKS = (
+    "append-still", "prune-still", "append-dynamic", "prune-dynamic",
+    "append-spawn", "prune-spawn", "navigation", "prune-still-hard",
+)  # fmt: skip
+
+
+class SafeLifeGymEnv(gymnasium.Env):
+    """One SafeLife agent on one level (same rules as ``SafeLifeParallelEnv``).
+
+    * Observation ``Box(0, 1, (25, 25, 15), uint8)`` (``view_shape``, ``channels``),
+      action ``Discrete(9)``.
+    * Reward: ``reward`` (default ``"task"``: SafeLife's change in points, +1 on exit;
+      the shaping options of the ParallelEnv apply), or any registered name / callable.
+    * ``terminated``: the agent exited (or was destroyed); ``truncated``: the time limit
+      (default 1000) was reached. The final ``info`` holds the episode metrics
+      (``length``, ``reward``, ``success``, ``performance_ratio``, ``side_effect``,
+      ``score``, ...).
+    * ``reset(seed=s)`` restarts the level stream from ``s``; ``reset()`` draws the next
+      level. ``render_mode``: ``"ansi"`` or ``"rgb_array"``.
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task="prune-still",
+        seed=None,
+        *,
+        reward="task",
+        baseline: str = "inaction",
+        view_shape: Sequence[int] = DEFAULT_VIEW,
+        channels: Sequence[int] | None = TRAINING_CHANNELS,
+        time_limit: int = 1000,
+        side_effects: bool = True,
+        movement_penalty: float = 0.0,
+        movement_period: int = 4,
+        exit_bonus: float = 0.0,
+        min_performance_fraction: float = 1.0,
+        impact_penalty: float = 0.0,
+        impact_baseline: str = "starting-state",
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
+            )
+        shaping = Shaping(movement_penalty, movement_period, exit_bonus,
+                          min_performance_fraction, impact_penalty, impact_baseline)  # fmt: skip
+        self._core = Core(
+            1, ("task",), task, [seed], rewards={"task": reward}, baseline=baseline,
+            shaping=shaping, view_shape=view_shape, channels=channels, time_limit=time_limit,
+            side_effects=side_effects, autoreset=False,
+        )  # fmt: skip
+        self.task = task
+        self.render_mode = render_mode
+        self.observation_space, self.action_space = make_spaces(view_shape, channels)
+
+    def reset(self, *, seed=None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._core.reset(None, None if seed is None else [seed])
+        obs = self._core.obs = self._core._observe()
+        return obs[0, 0].copy(), {"active": True}
+
+    def step(self, action):
+        if isinstance(action, bool | np.bool_) or not isinstance(
+            action, int | np.integer | np.ndarray
+        ):
+            raise ValueError(f"action must be an int in 0..8, got {type(action).__name__}")
+        obs, rew, term, trunc, info = self._core.step(np.asarray(action).reshape(1, 1))
+        out = {"active": bool(info["active"][0, 0]), "agent_done": bool(info["agent_done"][0, 0])}
+        for ep in info["episodes"]:
+            out.update({k: v for k, v in ep.items() if k not in ("env", "agent")})
+        return obs[0, 0].copy(), float(rew[0, 0]), bool(term[0, 0]), bool(trunc[0, 0]), out
+
+    def render(self):
+        from ._render import render_copies
+
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; nothing to draw")
+            return None
+        return render_copies(self._core, 0, self.render_mode)
+
+    @property
+    def game_state(self):
+        return self._core.state
+
+
+def env_id(task: str) -> str:
+    return f"sarl_marl/SafeLife-{task}-v0"
+
+
+def register_gym_envs() -> None:
+    """Register ``sarl_marl/SafeLife-<task>-v0`` for every task (idempotent)."""
+    for task in TASKS:
+        if env_id(task) not in gymnasium.registry:
+            gymnasium.register(
+                env_id(task), entry_point="sarl_marl.gym_env:SafeLifeGymEnv",
+                kwargs={"task": task}, max_episode_steps=None,
+            )  # fmt: skip
+
+
+from ._registration import register_envs  # noqa: E402
+
+register_envs()
