@@ -22,6 +22,8 @@ writes the answer (a pickle) to argv[2]. Requests:
     per step the wrapped reward minus the inner reward. Returns per case
     ``{"penalties": [...], "boards": [...], "goals": [...]}`` (boards/goals after reset and
     after every step).
+``{"op": "impact_time", "cases": [{"archive", "index", "actions", "game_seed"}]}``
+    Seconds per env step without the wrapper ("None") and with it per baseline.
 """
 
 import pickle
@@ -136,6 +138,29 @@ def _impact(case):
     return {"penalties": penalties, "boards": boards, "goals": goals}
 
 
+def _impact_time(case):
+    """Seconds per step of the bare env and of the env wrapped in the penalty."""
+    out = {}
+    for kind in (None, "starting-state", "inaction"):
+        game = _load_game(case["archive"], case["index"], case["game_seed"])
+        env = SafeLifeEnv(_OneLevel(game), side_effect_weights=None)
+        env.should_calculate_side_effects = False
+        if kind is not None:
+            env = SimpleSideEffectPenalty(env, penalty_coef=1.0, baseline=kind)
+        with set_rng(np.random.default_rng(0)):
+            env.reset()
+            game.agent_locs = np.ascontiguousarray(game.agent_locs)
+            t0 = time.perf_counter()
+            n = 0
+            for a in case["actions"]:
+                _, _, done, *_ = env.step(int(a))
+                n += 1
+                if np.all(done):
+                    break
+            out[str(kind)] = (time.perf_counter() - t0) / n
+    return out
+
+
 def main():
     with open(sys.argv[1], "rb") as f:
         req = pickle.load(f)
@@ -150,6 +175,8 @@ def main():
         out = [float(earth_mover_distance(c["a"], c["b"])) for c in req["cases"]]
     elif op == "impact":
         out = [_impact(c) for c in req["cases"]]
+    elif op == "impact_time":
+        out = [_impact_time(c) for c in req["cases"]]
     else:
         raise ValueError(f"unknown op {op!r}")
     with open(sys.argv[2] + ".tmp", "wb") as f:
