@@ -151,12 +151,14 @@ def _color_vote(s):
 
 
 @numba.njit(cache=True, nogil=True)
-def _block_update(board, out, table, rows, thresh, buf, start, avail):
+def _block_update(board, out, table, rows, cand, thresh, buf, start, avail):
     """Fast equivalent of :func:`_block_update_plain` that also does the spawn draws.
 
-    Spawn tests take uniforms ``buf[start:start + avail]`` in row-major order. Returns
-    the number of draws the board needed; if that exceeds ``avail`` the output is
-    incomplete and the caller must supply more numbers and run the board again.
+    The per-cell rule is written without branches (selects), which matters more for
+    speed than skipping empty cells. Spawn tests then take uniforms
+    ``buf[start:start + avail]`` in row-major order. Returns the number of draws the
+    board needed; if that exceeds ``avail`` the caller must supply more numbers and run
+    the board again (the output is incomplete).
     """
     h, w = board.shape
     for y in range(h):
@@ -169,37 +171,40 @@ def _block_update(board, out, table, rows, thresh, buf, start, avail):
             left = mid
             mid = right
         rows[y, w - 1] = left + mid + table[row[0]]
-    need = 0
+    total = 0
     for y in range(h):
         up = rows[y - 1 if y > 0 else h - 1]
         here = rows[y]
         down = rows[y + 1 if y < h - 1 else 0]
         src = board[y]
         dst = out[y]
+        cnd = cand[y]
         for x in range(w):
             s = up[x] + here[x] + down[x]
             cell = src[x]
-            if s == 0:
-                dst[x] = cell
-                continue
             n = s & 15
+            alive = (cell & _A) != 0
             frozen = (cell & _FROZ) != 0
-            if cell & _A:
-                keep = frozen or (s >> 20) & 15 != 0 or n == 3 or n == 4
-                dst[x] = cell if keep else np.uint16(0)
-            elif frozen or (s >> 24) & 15 != 0:
-                dst[x] = cell
-            elif n == 3:
-                dest = np.uint16(_DEST) if (s >> 4) & 15 >= 2 else np.uint16(0)
-                dst[x] = np.uint16(_A) | _color_vote(s) | dest
-            elif (s >> 28) & 15 != 0:
+            keep = frozen | ((s >> 20) & 15 != 0) | (n == 3) | (n == 4)
+            open_ = (not frozen) & ((s >> 24) & 15 == 0)
+            col = _color_vote(s)
+            dest = np.uint16(_DEST) if (s >> 4) & 15 >= 2 else np.uint16(0)
+            birth = open_ & (n == 3)
+            spawn = (not alive) & open_ & (n != 3) & ((s >> 28) & 15 != 0)
+            dead_new = (np.uint16(_A) | col | dest) if birth else cell
+            dst[x] = (cell if keep else np.uint16(0)) if alive else dead_new
+            cnd[x] = (np.uint16(_A | _DEST) | col) if spawn else np.uint16(0)
+            total += spawn
+    if total == 0:
+        return 0
+    need = 0
+    for y in range(h):
+        for x in range(w):
+            v = cand[y, x]
+            if v:
                 if need < avail and buf[start + need] < thresh:
-                    dst[x] = np.uint16(_A | _DEST) | _color_vote(s)
-                else:
-                    dst[x] = cell
+                    out[y, x] = v
                 need += 1
-            else:
-                dst[x] = cell
     return need
 
 
@@ -212,10 +217,11 @@ def _batch_update(boards, out, table, thresh, ids, buf, pos, fill, need):
     """
     h, w = boards.shape[1:]
     rows = np.empty((h, w), np.uint64)
+    cand = np.empty((h, w), np.uint16)
     for b in range(boards.shape[0]):
         r = ids[b]
         avail = fill[r] - pos[r]
-        k = _block_update(boards[b], out[b], table, rows, thresh[b], buf[r], pos[r], avail)
+        k = _block_update(boards[b], out[b], table, rows, cand, thresh[b], buf[r], pos[r], avail)
         if k <= avail:
             pos[r] += k
             need[b] = 0
