@@ -2,7 +2,7 @@
 
 Test double for the trainer unit tests only: the smoke/integration tests use the real
 env. Each env holds one "level" (a start position on a line of 8 cells); every agent
-plays its own copy. Actions 1/2 move right/left; reaching cell 7 exits (+1 task
+plays its own copy. Actions 1-5 / 6-8 move right / left; reaching cell 7 exits (+1 task
 reward); the episode is cut at ``time_limit``. The safe channel pays -0.1 per move.
 Noise cells in the observation come from each env's own generator, so seeds matter.
 """
@@ -76,7 +76,7 @@ class FakeVectorEnv:
         if actions.shape != (self.num_envs, self.num_agents):
             raise ValueError(f"actions shape {actions.shape}")
         active = self.active.copy()
-        move = np.where(actions == 1, 1, np.where(actions == 2, -1, 0)) * active
+        move = np.where((actions >= 1) & (actions <= 5), 1, np.where(actions >= 6, -1, 0)) * active
         self.pos = np.clip(self.pos + move, 0, LINE - 1)
         exited = active & (self.pos == LINE - 1)
         rewards = np.zeros((self.num_envs, self.num_agents), np.float32)

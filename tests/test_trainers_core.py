@@ -1,0 +1,140 @@
+"""Trainer unit tests on the contract-following test double (tests/test_trainers_fake_env.py)."""
+
+from pathlib import Path
+
+import pytest
+import torch
+from test_trainers_fake_env import fake_factory
+
+from sarl_marl.trainers.checkpoint import load_checkpoint, save_checkpoint
+from sarl_marl.trainers.config import TrainConfig, field_docs, load_config_file
+from sarl_marl.trainers.sarl import Trainer
+
+
+def small(**kw) -> TrainConfig:
+    base = dict(envs=3, steps_per_env=6, tensorboard=False, progress=False, dense_width=32)
+    return TrainConfig(**{**base, **kw})
+
+
+def params(module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def same(a, b) -> bool:
+    return len(a) == len(b) and all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_task_loss_sends_no_gradient_into_safe_agent():
+    tr = Trainer(small(method="sarl-js", beta=1.0), fake_factory)
+    tr.collect()
+    safe_before = params(tr.safe.policy)
+    task_before = params(tr.task.policy)
+    stats = tr.task.update(tr.safe.log_probs, tr.distance, 1.0)
+    assert stats.distance > 0
+    assert all(p.grad is None for p in tr.safe.policy.parameters())
+    assert same(params(tr.safe.policy), safe_before)
+    assert not same(params(tr.task.policy), task_before)
+
+
+def test_inactive_steps_are_excluded_from_the_batch():
+    tr = Trainer(small(method="sarl-js", envs=8, steps_per_env=30), fake_factory)
+    tr.collect()
+    r = tr.task.rollout
+    assert not bool(r.active.all())  # exits happened: waiting agents
+    adv, ret = tr.task.targets()
+    batch = r.batch(adv, ret)
+    assert len(batch) == int(r.active.sum())
+    assert torch.equal(batch.actions, r.actions[r.active])
+
+
+def test_truncation_modes_differ_only_in_bootstrap():
+    a = Trainer(small(method="ppo", steps_per_env=12), fake_factory)
+    b = Trainer(small(method="ppo", steps_per_env=12, truncation="bootstrap"), fake_factory)
+    a.collect()
+    b.collect()
+    ra, rb = a.task.rollout, b.task.rollout
+    assert torch.equal(ra.rewards, rb.rewards) and torch.equal(ra.ended, rb.ended)
+    assert bool((ra.bootstrap == 0).all())
+    assert bool((rb.bootstrap != 0).any())  # time-limit cuts got V(final obs)
+
+
+def test_training_is_deterministic_from_seed():
+    def run(seed):
+        tr = Trainer(small(method="sarl-kl", seed=seed), fake_factory)
+        for _ in range(2):
+            tr.iterate()
+        return params(tr.task.policy) + params(tr.safe.policy)
+
+    assert same(run(3), run(3))
+    assert not same(run(3), run(4))
+
+
+@pytest.mark.parametrize("method", ["sarl-wd", "baseline"])
+def test_resume_equals_uninterrupted(tmp_path: Path, method):
+    cfg = small(method=method)
+    full = Trainer(cfg, fake_factory)
+    for _ in range(4):
+        full.iterate()
+    part = Trainer(cfg, fake_factory)
+    for _ in range(2):
+        part.iterate()
+    path = save_checkpoint(tmp_path / "ckpt.pt", part.state_dict())
+    resumed = Trainer.from_checkpoint(path, fake_factory)
+    for _ in range(2):
+        resumed.iterate()
+    assert resumed.env_steps == full.env_steps
+    assert same(params(resumed.task.policy), params(full.task.policy))
+    if full.safe is not None:
+        assert same(params(resumed.safe.policy), params(full.safe.policy))
+
+
+def test_zero_shot_loads_frozen_safe_agent(tmp_path: Path):
+    donor = Trainer(small(method="sarl-js"), fake_factory)
+    donor.iterate()
+    path = save_checkpoint(tmp_path / "donor.pt", donor.state_dict())
+    tr = Trainer(small(method="sarl-js", safe_agent=str(path)), fake_factory)
+    assert tr.env.agents == ("task",) and tr.cfg.beta_value == 0.005
+    assert same(params(tr.safe.policy), params(donor.safe.policy))
+    before = params(tr.safe.policy)
+    tr.iterate()
+    tr.iterate()
+    assert same(params(tr.safe.policy), before)
+    with pytest.raises(ValueError, match="frozen"):
+        tr.safe.update()
+    plain = save_checkpoint(
+        tmp_path / "plain.pt", Trainer(small(method="ppo"), fake_factory).state_dict()
+    )
+    with pytest.raises(ValueError, match="no safe agent"):
+        Trainer(small(method="sarl-js", safe_agent=str(plain)), fake_factory)
+
+
+def test_checkpoint_rejects_corrupt_and_foreign_files(tmp_path: Path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="corrupt"):
+        load_checkpoint(bad)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(2)}, foreign)
+    with pytest.raises(ValueError, match="not a sarl_marl checkpoint"):
+        load_checkpoint(foreign)
+    with pytest.raises(ValueError, match="not found"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_config_rejects_unknown_and_bad_values(tmp_path: Path):
+    with pytest.raises(ValueError, match="unknown config key.*bogus"):
+        TrainConfig.from_dict({"bogus": 1})
+    with pytest.raises(ValueError, match="gamma"):
+        TrainConfig.from_dict({"gamma": 1.5})
+    with pytest.raises(ValueError, match="method"):
+        TrainConfig.from_dict({"method": "dqn"})
+    with pytest.raises(ValueError, match="envs must be an integer"):
+        TrainConfig.from_dict({"envs": "many"})
+    with pytest.raises(ValueError, match="safe_agent"):
+        TrainConfig.from_dict({"method": "ppo", "safe_agent": "x.pt"})
+    f = tmp_path / "c.yaml"
+    f.write_text("method: sarl-tv\nbeta: 0.02\n")
+    cfg = TrainConfig.from_dict(load_config_file(f))
+    assert (cfg.method, cfg.beta_value, cfg.distance) == ("sarl-tv", 0.02, "tv")
+    docs = field_docs()
+    assert set(docs) == set(TrainConfig.__dataclass_fields__)
