@@ -11,7 +11,7 @@ truncated, episode metrics and (optionally) same-step autoreset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -119,7 +119,7 @@ class Core:
             [sq for _, sq in first for _ in range(self.A)],
             physics_mode=physics_mode,
         )
-        self.baselines = {k: rg.Baselines(k, self.state) for k in self._baseline_kinds}
+        self.baselines = {k: rg.EnvBaselines(k, self.state, self.A) for k in self._baseline_kinds}
         self.level_seeds = [sq for _, sq in first]
         self.ep = self._new_episode()
         self.over = np.zeros(self.N, bool)
@@ -138,13 +138,7 @@ class Core:
             raise ValueError(f"baseline must be one of {rg.BASELINES}, got {baseline!r}")
         self.baseline = baseline
         self._resolve()
-        kinds = set()
-        if any(fn is not None for fn, _ in self.groups):
-            kinds.add(baseline)
-        if self._impact_fn is not None:
-            kinds.add(self.shaping.impact_baseline)
-        self._baseline_kinds = sorted(kinds)
-        self._needs_snap = bool(kinds)
+        self._baseline_kinds = sorted({kind for _, _, kind, _ in self._calls})
 
     def _resolve(self) -> None:
         """Reward callables from the specs (agents with one spec share one call)."""
@@ -155,14 +149,30 @@ class Core:
             if key not in groups:
                 groups[key] = [rg.resolve(spec, f"rewards[{name!r}]"), []]
             groups[key][1].append(a)
-        self.groups = [(fn, np.array(ags)) for fn, ags in groups.values()]
-        self.task_agents = np.array([a for fn, ags in self.groups if fn is None for a in ags], int)
-        shaped = self.shaping.impact_penalty != 0.0 and len(self.task_agents)
+        self.groups = [(fn, self.rows_of(ags)) for fn, ags in groups.values()]
+        task = [a for fn, ags in groups.values() if fn is None for a in ags]
+        self.task_agents = np.array(task, int)
+        self.task_rows = self.rows_of(task)
+        shaped = self.shaping.impact_penalty != 0.0 and len(task)
         self._impact_fn = rg.resolve("impact", "impact_penalty") if shaped else None
+        # (fn, rows, baseline kind, coefficient or None for a channel), run each step
+        self._calls = [
+            (fn, rows, self.baseline, None) for fn, rows in self.groups if fn is not None
+        ]
+        if self._impact_fn is not None:
+            coef = self.shaping.impact_penalty
+            self._calls.append(
+                (self._impact_fn, self.task_rows, self.shaping.impact_baseline, coef)
+            )
+
+    def rows_of(self, agents) -> np.ndarray:
+        """Board indices ``n·A + a`` of env-agents ``agents`` in every env (sorted)."""
+        ags = np.asarray(agents, dtype=np.int64)
+        return np.sort((np.arange(self.N)[:, None] * self.A + ags).reshape(-1))
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["groups"] = state["_impact_fn"] = None  # closures: rebuilt from the specs
+        state["groups"] = state["_impact_fn"] = state["_calls"] = None  # rebuilt from specs
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -213,7 +223,7 @@ class Core:
             req = np.ceil(st.min_performance[idx, None] * st.available[idx].astype(np.float64))
             st.required[idx] = np.maximum(req.astype(np.int64), 0)
         for base in self.baselines.values():
-            base.reset_from(st, idx, [s for s in seqs for _ in range(self.A)])
+            base.reset_envs(st, envs, seqs)
         ep.length[idx] = 0
         ep.raw[idx] = 0.0
         ep.ret[idx] = 0.0
@@ -253,11 +263,12 @@ class Core:
         st, ep = self.state, self.ep
         active = st.active[:, 0].copy()
         acts[~active, 0] = 0
-        before = engine.snapshot(st) if self._needs_snap else None
-        base_before = {k: b.snapshot(st) for k, b in self.baselines.items()}
+        before = [rg.gather(st, rows) for _, rows, _, _ in self._calls]
+        base_before = [self.baselines[k].rows(rows, snap)
+                       for (_, rows, k, _), snap in zip(self._calls, before, strict=True)]  # fmt: skip
         events = engine.step(st, acts, self.time_limit)
         for b in self.baselines.values():
-            b.advance(st)
+            b.advance_envs(st)
         rewards = self._rewards(events, before, base_before, active)
         alive = st.agent_alive()[:, 0]
         newly_done = active & ~st.active[:, 0]
@@ -293,26 +304,24 @@ class Core:
 
     def _rewards(self, events, before, base_before, active) -> np.ndarray:
         out = np.zeros(self.B, np.float32)
-        after = engine.snapshot(self.state) if self._needs_snap else None
-        for fn, ags in self.groups:
-            idx = self.boards_of(np.arange(self.N))
-            idx = idx.reshape(self.N, self.A)[:, ags].reshape(-1)
-            if fn is None:
-                out[idx] = events.reward[idx, 0]
-                continue
-            base = rg.BaselineSnapshots(base_before[self.baseline],
-                                        self.baselines[self.baseline].snapshot(self.state))  # fmt: skip
-            vals = _call(fn, idx, before, after, base, events, self.B)
-            out[idx] = vals
-        if len(self.task_agents):
-            self._shape(out, events, before, after, base_before, active)
+        out[self.task_rows] = events.reward[self.task_rows, 0]
+        for (fn, rows, kind, coef), snap, base in zip(
+            self._calls, before, base_before, strict=True
+        ):
+            vals = rg.call(fn, rows, snap, rg.gather(self.state, rows), self.baselines[kind],
+                           base, events, self.B)  # fmt: skip
+            if coef is None:
+                out[rows] = vals
+            else:
+                out[rows] += np.float32(coef) * vals
+        if len(self.task_rows):
+            self._shape(out, events, active)
         out *= active
         return out
 
-    def _shape(self, out, events, before, after, base_before, active) -> None:
+    def _shape(self, out, events, active) -> None:
         sh, st, ep = self.shaping, self.state, self.ep
-        idx = self.boards_of(np.arange(self.N)).reshape(self.N, self.A)
-        idx = idx[:, self.task_agents].reshape(-1)
+        idx = self.task_rows
         ep.t[idx] += 1
         if sh.movement_penalty != 0.0:
             period = ep.hist.shape[1]
@@ -320,17 +329,12 @@ class Core:
             loc = st.agent_locs[idx, 0]
             old = ep.hist[idx, slot]
             still = (ep.t[idx] >= period) & (loc == old).all(axis=1)
-            out[idx] -= sh.movement_penalty * still
+            out[idx] -= np.float32(sh.movement_penalty) * still
             ep.hist[idx, slot] = loc
         if sh.exit_bonus != 0.0:
             done = active[idx] & ~st.active[idx, 0] & ~events.times_up[idx]
             total = ep.raw[idx] + events.reward[idx, 0]
-            out[idx] += sh.exit_bonus * done * total
-        if sh.impact_penalty != 0.0:
-            bl = self.baselines[sh.impact_baseline]
-            base = rg.BaselineSnapshots(base_before[sh.impact_baseline], bl.snapshot(st))
-            vals = _call(self._impact_fn, idx, before, after, base, events, self.B)
-            out[idx] += sh.impact_penalty * vals
+            out[idx] += np.float32(sh.exit_bonus) * done * total
 
     # --- metrics --------------------------------------------------------------------------
     def _side_effects(self, idx: np.ndarray) -> None:
@@ -370,29 +374,6 @@ class Core:
                     "performance_ratio": ratio, "side_effect": se, "score": score,
                 })  # fmt: skip
         return out
-
-
-def _call(fn, idx, before, after, base, events, nb) -> np.ndarray:
-    """Call a reward function on the boards ``idx`` only (whole arrays when all)."""
-    if len(idx) != nb:
-        before, after = _sub(before, idx), _sub(after, idx)
-        base = rg.BaselineSnapshots(_sub(base.before, idx), _sub(base.after, idx))
-        events = replace(
-            events, reward=events.reward[idx], active_before=events.active_before[idx],
-            done=events.done[idx], exited=events.exited[idx], times_up=events.times_up[idx],
-        )  # fmt: skip
-    vals = np.asarray(fn(before, after, base, events), dtype=np.float32)
-    if vals.shape not in ((len(idx), 1), (len(idx),)):
-        raise ValueError(
-            f"reward function {fn!r} returned shape {vals.shape}, expected {(len(idx), 1)}"
-        )
-    return vals.reshape(len(idx))
-
-
-def _sub(snap, idx):
-    return engine.Snapshot(
-        snap.board[idx], snap.goals[idx], snap.agent_locs[idx], snap.exit_mask[idx]
-    )
 
 
 DEFAULT_CHANNELS = TRAINING_CHANNELS

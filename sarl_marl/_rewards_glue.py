@@ -12,12 +12,23 @@ for every copy of a level and reproducible.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import rewards as _rewards
 from .rewards import BaselineSnapshots
+from .safelife.engine import Snapshot
 
-__all__ = ["BASELINES", "BaselineSnapshots", "Baselines", "derived_seed", "resolve"]
+__all__ = [
+    "BASELINES",
+    "BaselineSnapshots",
+    "EnvBaselines",
+    "call",
+    "derived_seed",
+    "gather",
+    "resolve",
+]
 
 BASELINES = tuple(_rewards.BASELINES)
 BASELINE_KEY = 0x5AFE
@@ -41,14 +52,63 @@ def resolve(spec, what: str):
         raise ValueError(f"{what}: unknown reward name {spec!r} ({err})") from err
 
 
-class Baselines(_rewards.Baseline):
-    """:class:`sarl_marl.rewards.Baseline` over all boards of a core, seeded per level."""
+class EnvBaselines(_rewards.Baseline):
+    """:class:`sarl_marl.rewards.Baseline` with one board per *env*, shared by its copies.
 
-    def __init__(self, kind: str, state) -> None:
+    A baseline depends only on the level and its seed, never on the agent's actions, so
+    the A copies of an env share one (B = N·A boards, N baselines).
+    """
+
+    def __init__(self, kind: str, state, num_agents: int) -> None:
         if kind not in BASELINES:
             raise ValueError(f"baseline must be one of {BASELINES}, got {kind!r}")
-        super().__init__(kind, state.board, state.agent_locs)
+        self.num_agents = int(num_agents)
+        a = self.num_agents
+        super().__init__(kind, state.board[::a], state.agent_locs[::a])
 
-    def reset_from(self, state, idx: np.ndarray, seeds) -> None:
+    def reset_envs(self, state, envs: np.ndarray, seeds) -> None:
+        first = np.asarray(envs) * self.num_agents
         seqs = [derived_seed(s, BASELINE_KEY) for s in seeds]
-        self.reset(idx, state.board[idx], seqs, agent_locs=state.agent_locs[idx])
+        self.reset(envs, state.board[first], seqs, agent_locs=state.agent_locs[first])
+
+    def advance_envs(self, state) -> None:
+        self.advance(_SpawnProb(state.spawn_prob[:: self.num_agents]))
+
+    def rows(self, rows: np.ndarray, snap: Snapshot) -> Snapshot:
+        """The baseline of boards ``rows`` (goals and exits from ``snap`` of those rows)."""
+        env = rows // self.num_agents
+        return Snapshot(self.board[env], snap.goals, self.agent_locs[env], snap.exit_mask)
+
+
+class _SpawnProb:
+    """The one field of a game state that ``Baseline.advance`` reads."""
+
+    def __init__(self, spawn_prob: np.ndarray) -> None:
+        self.spawn_prob = spawn_prob
+
+
+def gather(state, rows: np.ndarray) -> Snapshot:
+    """Snapshot (copies) of boards ``rows`` of a game state."""
+    return Snapshot(state.board[rows], state.goals[rows], state.agent_locs[rows],
+                    state.exit_mask[rows])  # fmt: skip
+
+
+def sub_events(events, rows: np.ndarray, nb: int):
+    """The step events of boards ``rows`` (all of them when ``rows`` covers every board)."""
+    if len(rows) == nb:
+        return events
+    return replace(
+        events, reward=events.reward[rows], active_before=events.active_before[rows],
+        done=events.done[rows], exited=events.exited[rows], times_up=events.times_up[rows],
+    )  # fmt: skip
+
+
+def call(fn, rows, before, after, baselines: EnvBaselines, base_before, events, nb) -> np.ndarray:
+    """``fn`` on boards ``rows``: ``(len(rows),)`` float32 (shape checked)."""
+    base = BaselineSnapshots(base_before, baselines.rows(rows, after))
+    vals = np.asarray(fn(before, after, base, sub_events(events, rows, nb)), dtype=np.float32)
+    if vals.shape not in ((len(rows), 1), (len(rows),)):
+        raise ValueError(
+            f"reward function {fn!r} returned shape {vals.shape}, expected {(len(rows), 1)}"
+        )
+    return vals.reshape(len(rows))
