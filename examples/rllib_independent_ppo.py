@@ -1,0 +1,204 @@
+"""RLlib (new API stack): two independent PPO policies, ``task`` and ``safe``.
+
+The SafeLife ParallelEnv goes through RLlib's PettingZoo wrapper
+(``ParallelPettingZooEnv``). Each agent maps to its own RLModule and learns only from
+its own reward channel (``task``: SafeLife's task reward, ``safe``: the negative
+impact). This is **independent learning, not SARL**: nothing couples the two policies.
+See ``examples/rllib_sarl.py`` for the SARL loss inside RLlib.
+
+Local by default; ``--address auto`` (or ``ray://host:10001``) joins a running cluster::
+
+    python examples/rllib_independent_ppo.py --iterations 5
+    python examples/rllib_independent_ppo.py --address auto --env-runners 8
+
+One adapter detail matters (``SafeLifeRLlibEnv``): in SafeLife an agent that exits
+waits for the others, and at the common last step some agents may be *terminated*
+(exited) while others are *truncated* (time limit). RLlib's stock wrapper sets
+``__all__`` only when every agent ends the same way, so such an episode would never
+end for RLlib. The adapter ends the episode when the env's agent list is empty, and
+reports each agent's own end at the step it exits (then drops it), which is the
+per-agent semantics RLlib's ``MultiAgentEpisode`` expects.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+from sarl_marl.parallel_env import parallel_env
+
+AGENTS = ("task", "safe")
+#: SafeLife's network (conv 5x5/2 x32, 3x3/2 x64, 3x3/1 x64) as RLlib conv filters.
+SAFELIFE_CONV = [[32, 5, 2], [64, 3, 2], [64, 3, 1]]
+SMALL_CONV = [[8, 3, 2], [16, 3, 2]]
+
+
+class SafeLifeRLlibEnv(ParallelPettingZooEnv):
+    """``ParallelPettingZooEnv`` over SafeLife with RLlib's per-agent end semantics.
+
+    ``env_config`` is passed to :func:`sarl_marl.parallel_env.parallel_env` (e.g.
+    ``task``, ``seed``, ``view_shape``, ``time_limit``). Observations are cast to
+    float32 (Box(0, 1)) for RLlib's CNN encoder. ``par_env`` wraps an existing
+    ParallelEnv instead (then ``env_config`` must be empty).
+    """
+
+    def __init__(self, env_config: dict[str, Any] | None = None, par_env=None):
+        cfg = dict(env_config or {})
+        if par_env is not None and cfg:
+            raise ValueError("pass either env_config or par_env, not both")
+        if par_env is None:
+            cfg.setdefault("agents", AGENTS)
+            par_env = parallel_env(**cfg)
+        super().__init__(par_env)
+        self._done: set[str] = set()
+        obs = {}
+        for aid in self._agent_ids:
+            box = self.par_env.observation_space(aid)
+            obs[aid] = spaces.Box(0.0, 1.0, box.shape, np.float32)
+        self.observation_spaces = obs
+        self.action_spaces = {aid: self.par_env.action_space(aid) for aid in self._agent_ids}
+        self.observation_space = spaces.Dict(obs)
+        self.action_space = spaces.Dict(self.action_spaces)
+        self.agents = list(self.par_env.possible_agents)
+        self.possible_agents = list(self.par_env.possible_agents)
+
+    def reset(self, *, seed=None, options=None):
+        obs, infos = self.par_env.reset(seed=seed, options=options)
+        self._done = set()
+        self.agents = list(self.par_env.agents)
+        return _float_obs(obs), infos
+
+    def step(self, action_dict):
+        live = {a: v for a, v in action_dict.items() if a not in self._done}
+        obs, rew, term, trunc, infos = self.par_env.step(live)
+        over = not self.par_env.agents
+        out = ({}, {}, {}, {}, {})
+        for aid in obs:
+            if aid in self._done:
+                continue
+            ended = over or infos[aid]["agent_done"]
+            out[0][aid] = obs[aid].astype(np.float32)
+            out[1][aid] = rew[aid]
+            out[2][aid] = bool(term[aid] or (infos[aid]["agent_done"] and not over))
+            out[3][aid] = bool(trunc[aid])
+            out[4][aid] = infos[aid]
+            if ended:
+                self._done.add(aid)
+        out[2]["__all__"] = over and not any(out[3].values())
+        out[3]["__all__"] = over and any(out[3].values())
+        self.agents = [a for a in self.possible_agents if a not in self._done]
+        return out
+
+
+def _float_obs(obs: dict) -> dict:
+    return {a: o.astype(np.float32) for a, o in obs.items()}
+
+
+def env_creator(env_config: dict[str, Any]) -> SafeLifeRLlibEnv:
+    return SafeLifeRLlibEnv(env_config)
+
+
+def build_config(
+    env_config: dict[str, Any] | None = None,
+    env_runners: int = 0,
+    envs_per_runner: int = 1,
+    fragment: int = 20,
+    minibatch: int = 64,
+    epochs: int = 3,
+    conv=None,
+    hidden: int = 512,
+    seed: int = 0,
+):
+    """The PPOConfig (paper hyperparameters) with one module per agent."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.tune.registry import register_env
+
+    register_env("safelife", env_creator)
+    batch = fragment * max(env_runners, 1) * envs_per_runner
+    model = DefaultModelConfig(conv_filters=conv or SAFELIFE_CONV, head_fcnet_hiddens=[hidden],
+                               vf_share_layers=True)  # fmt: skip
+    return (
+        PPOConfig()
+        .environment("safelife", env_config=dict(env_config or {}))
+        .env_runners(
+            num_env_runners=env_runners,
+            num_envs_per_env_runner=envs_per_runner,
+            rollout_fragment_length=fragment,
+        )  # fmt: skip
+        .training(
+            train_batch_size_per_learner=batch,
+            minibatch_size=min(minibatch, batch),
+            num_epochs=epochs,
+            lr=3e-4,
+            gamma=0.97,
+            lambda_=0.95,
+            clip_param=0.2,
+            vf_clip_param=10.0,
+            vf_loss_coeff=0.5,
+            entropy_coeff=0.01,
+            use_kl_loss=False,
+        )  # fmt: skip
+        .multi_agent(policies=set(AGENTS), policy_mapping_fn=lambda aid, *a, **k: aid)
+        .rl_module(
+            rl_module_spec=MultiRLModuleSpec(rl_module_specs={a: RLModuleSpec() for a in AGENTS}),
+            model_config=model,
+        )
+        .debugging(seed=seed)
+    )
+
+
+def summarize(result: dict) -> dict[str, float]:
+    """Per-module episode return means and losses from an RLlib result dict."""
+    out: dict[str, float] = {}
+    env = result.get("env_runners", {})
+    for aid, value in env.get("module_episode_returns_mean", {}).items():
+        out[f"{aid}/return"] = float(value)
+    for aid, stats in result.get("learners", {}).items():
+        if aid in AGENTS and "total_loss" in stats:
+            out[f"{aid}/loss"] = float(stats["total_loss"])
+    out["env_steps"] = float(env.get("num_env_steps_sampled_lifetime", 0))
+    return out
+
+
+def main(argv: list[str] | None = None) -> list[dict[str, float]]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="prune-still")
+    p.add_argument("--iterations", type=int, default=10)
+    p.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    p.add_argument("--env-runners", type=int, default=0)
+    p.add_argument("--envs-per-runner", type=int, default=4)
+    p.add_argument("--view", type=int, default=25, help="square egocentric view size")
+    p.add_argument("--time-limit", type=int, default=1000)
+    p.add_argument("--small", action="store_true", help="tiny network (smoke tests)")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(address=args.address, include_dashboard=False)
+    env_config = {"task": args.task, "seed": args.seed, "view_shape": (args.view, args.view),
+                  "time_limit": args.time_limit}  # fmt: skip
+    config = build_config(env_config, args.env_runners, args.envs_per_runner, seed=args.seed,
+                          conv=SMALL_CONV if args.small else None,
+                          hidden=32 if args.small else 512)  # fmt: skip
+    algo = config.build_algo()
+    history = []
+    try:
+        for i in range(args.iterations):
+            stats = summarize(algo.train())
+            history.append(stats)
+            print(f"iter {i + 1}: " + ", ".join(f"{k}={v:.3f}" for k, v in stats.items()))
+    finally:
+        algo.stop()
+    return history
+
+
+if __name__ == "__main__":
+    main()
