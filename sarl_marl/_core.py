@@ -214,6 +214,16 @@ class Core:
         self.over[envs] = False
         self._after_reset(envs, [sq for _, sq in drawn])
 
+    def restart(self, envs) -> None:
+        """Reload each env's current level with its current seed (the same episode again)."""
+        envs = np.asarray(envs, dtype=np.int64).reshape(-1)
+        idx = self.boards_of(envs)
+        st = self.state
+        engine.reset_boards(st, idx, [st.levels[b] for b in idx],
+                            [self.level_seeds[b // self.A] for b in idx])  # fmt: skip
+        self.over[envs] = False
+        self._after_reset(envs, [self.level_seeds[n] for n in envs])
+
     def _after_reset(self, envs, seqs) -> None:
         idx = self.boards_of(envs)
         st, ep = self.state, self.ep
