@@ -1,0 +1,92 @@
+"""``python -m sarl_marl.train``: train a task agent with PPO, the reward-penalty
+baseline or SARL co-training. Wiring only: every option is a field of
+:class:`sarl_marl.trainers.config.TrainConfig` (its docstrings are the help texts).
+
+With no arguments it runs the short default job: SARL-JS on prune-still, writing
+logs, champion checkpoints and a plot to runs/prune-still-sarl-js-s0/.
+Precedence: defaults < ``--config FILE`` (YAML/JSON) < command-line options. With
+``--resume`` the run's own config is used and only the options given here change it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+from sarl_marl.trainers.config import METHODS, TrainConfig, field_docs, field_type, load_config_file
+
+
+def _bool(text: str) -> bool:
+    low = text.lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def _optional(kind):
+    def parse(text: str):
+        return None if text.lower() == "none" else kind(text)
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m sarl_marl.train",
+        description=__doc__.split("\n\n")[0].replace("``", ""),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--config", metavar="FILE", default=argparse.SUPPRESS,
+                        help="YAML or JSON file of config fields (unknown keys are errors)")  # fmt: skip
+    docs = field_docs()
+    for f in dataclasses.fields(TrainConfig):
+        kind = field_type(f.name)
+        optional = "None" in str(f.type)
+        parse = _bool if kind is bool else kind
+        kwargs = dict(type=_optional(parse) if optional else parse, default=argparse.SUPPRESS,
+                      help=f"{docs.get(f.name, '')} (default: {f.default})")  # fmt: skip
+        if f.name == "method":
+            kwargs["choices"] = METHODS
+        parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, **kwargs)
+    return parser
+
+
+def config_from_args(argv=None) -> tuple[TrainConfig, dict]:
+    """(config, the options given explicitly) from the command line."""
+    parser = build_parser()
+    args = vars(parser.parse_args(argv))
+    data: dict = {}
+    try:
+        if "config" in args:
+            data.update(load_config_file(args.pop("config")))
+        data.update(args)
+        return TrainConfig.from_dict(data), args
+    except ValueError as exc:
+        parser.error(str(exc))
+        raise  # unreachable: parser.error exits
+
+
+def main(argv=None) -> int:
+    cfg, given = config_from_args(argv)
+    from sarl_marl.trainers.runner import Run
+
+    try:
+        if cfg.resume:
+            run = Run.resume(cfg.resume, {k: v for k, v in given.items() if k != "resume"})
+        else:
+            run = Run.create(cfg)
+        result = run.train()
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({"out": str(run.out), **result}, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
