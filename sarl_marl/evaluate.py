@@ -9,7 +9,6 @@ episode of level ``--episode`` as an animated GIF (Pillow). ``--levels`` is a Sa
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
