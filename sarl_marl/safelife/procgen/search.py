@@ -217,6 +217,95 @@ def _score(alive, cnt, frozen, osc_ok, state, aff, n_aff):
 
 
 @numba.njit(cache=True)
+def _score_generic(alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, stamp, cur, aff):
+    """(ΔV, ΔO) of changing cell ``i`` to kind ``k``: apply in place, score, undo."""
+    p = alive.shape[0]
+    k0 = (frozen[i] << 1) | alive[0, i]
+    n_log = _set_cell(alive, cnt, frozen, nb, squares, i, k, log)
+    n_aff = _affected(i, log, n_log, p, nb, stamp, cur, aff)
+    dv, do = _score(alive, cnt, frozen, osc_ok, state, aff, n_aff)
+    _undo(alive, cnt, nb, log, n_log)
+    frozen[i] = (k0 >> 1) & 1
+    return dv, do
+
+
+@numba.njit(cache=True)
+def _score_p1(alive, cnt, frozen, state, nb, i, k):
+    """(ΔV, 0) of changing cell ``i`` to kind ``k`` for period 1, without writing."""
+    a_new = k & 1
+    d = a_new - alive[0, i]
+    dv = 0
+    for m in range(9):
+        j = nb[i, m]
+        if j == i:
+            a0, fz = a_new, (k >> 1) & 1
+        elif d == 0:
+            continue
+        else:
+            a0, fz = alive[0, j], frozen[j]
+        v = 0
+        if not fz and _rule(a0, cnt[0, j] + d, 0, a0) != a0:
+            v = 1
+        dv += v - (state[j] >> 1)
+    return dv, 0
+
+
+@numba.njit(cache=True)
+def _score_p2(alive, cnt, frozen, osc_ok, state, sq2, i, k, new1, dl, dc):
+    """(ΔV, ΔO) of changing cell ``i`` to kind ``k`` for period 2, without writing.
+
+    Works on the 5×5 patch around ``i`` (flat offsets ``sq2[i]``, centre 12): new
+    layer-1 values of the inner 3×3, their changes ``dl`` and the induced change ``dc``
+    of the layer-1 live counts. Needs boards of at least 5×5 (no self-overlap).
+    """
+    a_new, f_new = k & 1, (k >> 1) & 1
+    d = a_new - alive[0, i]
+    for q in range(25):
+        dc[q] = 0
+        dl[q] = 0
+    for r in range(1, 4):
+        for s in range(1, 4):
+            q = 5 * r + s
+            if d == 0 and q != 12:
+                continue  # layer 0 unchanged here: only the centre can change
+            j = sq2[i, q]
+            if q == 12:
+                a0, fz = a_new, f_new
+            else:
+                a0, fz = alive[0, j], frozen[j]
+            l1 = _rule(a0, cnt[0, j] + d, fz, a0)
+            new1[q] = l1
+            delta = l1 - alive[1, j]
+            dl[q] = delta
+            if delta != 0:
+                for u in range(-1, 2):
+                    for v in range(-1, 2):
+                        dc[q + 5 * u + v] += delta
+    dv = 0
+    do = 0
+    for q in range(25):
+        if q != 12 and dl[q] == 0 and dc[q] == 0:
+            continue
+        j = sq2[i, q]
+        if q == 12:
+            a0, fz = a_new, f_new
+        else:
+            a0, fz = alive[0, j], frozen[j]
+        s1 = 0
+        if not fz:
+            l1 = new1[q] if dl[q] != 0 or q == 12 else alive[1, j]
+            osc = 1 if l1 != a0 else 0
+            v = 1 if _rule(l1, cnt[1, j] + dc[q], 0, a0) != a0 else 0
+            if osc and not osc_ok[j]:
+                v += 1
+            s1 = 2 * v + osc
+        s0 = state[j]
+        dv += (s1 >> 1) - (s0 >> 1)
+        do += (s1 & 1) - (s0 & 1)
+    return dv, do
+
+
+@numba.njit(cache=True)
 def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonus, pen_lo, pen_hi,
            nb, squares, rng):  # fmt: skip
     """Run the pattern search in place on flat ``kinds`` (H·W,) int8; returns
@@ -271,6 +360,9 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     cand_cell = np.empty(n_cand_max, np.int64)
     cand_kind = np.empty(n_cand_max, np.int64)
     cand_e = np.empty(n_cand_max)
+    new1 = np.zeros(25, np.int64)
+    dl = np.zeros(25, np.int64)
+    dc = np.zeros(25, np.int64)
     for it in range(limit):
         n_fill = area - n_kind[0]
         if n_bad == 0 and n_fill >= fill_target:
@@ -292,12 +384,17 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
             for k in range(4):
                 if k == k0:
                     continue
-                n_log = _set_cell(alive, cnt, frozen, nb, squares, i, k, log)
-                cur += 1
-                n_aff = _affected(i, log, n_log, p, nb, stamp, cur, aff)
-                dv, do = _score(alive, cnt, frozen, osc_ok, state, aff, n_aff)
-                _undo(alive, cnt, nb, log, n_log)
-                frozen[i] = (k0 >> 1) & 1
+                if p == 1:
+                    dv, do = _score_p1(alive, cnt, frozen, state, nb, i, k)
+                elif p == 2:
+                    dv, do = _score_p2(
+                        alive, cnt, frozen, osc_ok, state, around, i, k, new1, dl, dc
+                    )
+                else:
+                    cur += 1
+                    dv, do = _score_generic(
+                        alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, stamp, cur, aff
+                    )
                 cand_cell[n_cand] = i
                 cand_kind[n_cand] = k
                 cand_e[n_cand] = dv - osc_bonus * do + pen[k]

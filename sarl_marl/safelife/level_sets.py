@@ -1,0 +1,267 @@
+"""Level sources: where an environment's levels come from (spec §2, §3).
+
+:func:`make_level_source` returns a :class:`LevelSource`; ``source.next()`` gives
+``(level, seed)`` where ``seed`` is the level's ``SeedSequence`` (pass it to the engine:
+it drives the level's dynamics). A spec is
+
+* a procedural config: a shipped name (``"prune-still"``, ``"random/prune-still"``), a
+  SafeLife-style ``.yaml`` / ``.json`` file, a mapping or a ``ProcgenConfig`` —
+  endless, seeded generation;
+* a SafeLife ``.npz`` file (one level or a ``levels`` archive, e.g. the v1.0
+  benchmarks) or a folder (its direct ``.npz`` / ``.yaml`` / ``.json`` files, sorted);
+* a ``Level`` object, or a list mixing any of these.
+
+Iteration follows SafeLife's level iterator: entries are cycled in order (no
+shuffling, quirk I1); the k-th level gets the k-th child of ``SeedSequence(seed)``
+(``root.spawn(1)[0]``), also for static levels, so each repetition of a file level gets
+fresh dynamics (I2); ``repeat_levels`` defaults to true iff any entry is procedural;
+``distinct_levels = N`` makes only N levels and then cycles through them with their
+seeds (identical repeats). Procedural levels are titled ``<config>-e<k>``.
+
+:func:`test_set` is a fixed set of 100 levels per task made by our generator from
+:data:`TEST_SET_SEED` on the spawn-key branch :data:`TEST_BRANCH`, disjoint from every
+training stream (whose level seeds have spawn keys ``(k,)``); it is generated on first
+use and cached atomically under :func:`cache_dir`. :func:`evaluation_set` prefers
+SafeLife's own v1.0 files when present. :func:`make_fixed_set` saves N generated levels
+as an archive that :func:`make_level_source` can read back.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .level import Level, load_levels, save_levels
+from .procgen import GENERATOR_VERSION, GenStats, ProcgenConfig, generate, load_config
+from .procgen.config import find_config
+
+log = logging.getLogger(__name__)
+
+SeedSequence = np.random.SeedSequence
+#: entropy of the fixed test sets (and of the seeds given to benchmark files)
+TEST_SET_SEED = 20191101
+#: spawn-key branch of the test sets; training level seeds have keys (k,), never this
+TEST_BRANCH = 2**32 - 2
+#: spawn-key branch of the dynamics seeds given to SafeLife's benchmark files
+BENCHMARK_BRANCH = 2**32 - 3
+TEST_SET_SIZE = 100
+_LEVEL_SUFFIXES = (".npz", ".yaml", ".yml", ".json")
+
+
+@dataclass(frozen=True)
+class _Entry:
+    config: ProcgenConfig | None = None
+    level: Level | None = None
+
+
+def _entries_from_path(path: Path) -> list[_Entry]:
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix in _LEVEL_SUFFIXES)
+        if not files:
+            raise ValueError(f"level folder {path} has no .npz / .yaml / .json files")
+        return [e for f in files for e in _entries_from_path(f)]
+    if path.suffix == ".npz":
+        return [_Entry(level=lv) for lv in load_levels(path)]
+    return [_Entry(config=load_config(path))]
+
+
+def _entries(spec: Any) -> list[_Entry]:
+    if isinstance(spec, Level):
+        return [_Entry(level=spec)]
+    if isinstance(spec, ProcgenConfig | dict):
+        return [_Entry(config=load_config(spec))]
+    if isinstance(spec, str | os.PathLike):
+        path = Path(spec)
+        if path.exists():
+            return _entries_from_path(path)
+        if find_config(spec) is not None:
+            return [_Entry(config=load_config(spec))]
+        raise ValueError(f"level source {str(spec)!r}: no such file, folder or procgen config")
+    if isinstance(spec, Sequence) and not isinstance(spec, bytes):
+        out = [e for item in spec for e in _entries(item)]
+        if not out:
+            raise ValueError("level source: empty list of specs")
+        return out
+    raise ValueError(f"level source: unsupported spec {spec!r}")
+
+
+class LevelSource:
+    """An iterator of ``(Level, SeedSequence)`` pairs (see the module docstring).
+
+    Attributes: ``count`` (levels handed out), ``gen_stats`` (summed generation
+    counters: ``pattern_layers``, ``failed_layers`` — pattern layers that fell back to no
+    pattern — and ``unknown_regions``).
+    """
+
+    def __init__(
+        self,
+        entries: list[_Entry],
+        seed: int | SeedSequence | None = None,
+        repeat_levels: bool | None = None,
+        distinct_levels: int | None = None,
+    ) -> None:
+        if distinct_levels is not None and int(distinct_levels) < 1:
+            raise ValueError(f"distinct_levels must be >= 1, got {distinct_levels}")
+        self.entries = entries
+        self.root = seed if isinstance(seed, SeedSequence) else SeedSequence(seed)
+        self.repeat_levels = (
+            any(e.config is not None for e in entries)
+            if repeat_levels is None
+            else bool(repeat_levels)
+        )
+        self.distinct_levels = None if distinct_levels is None else int(distinct_levels)
+        self.count = 0
+        self.gen_stats = GenStats()
+        self._cache: list[tuple[Level, SeedSequence]] = []
+
+    def __iter__(self) -> Iterator[tuple[Level, SeedSequence]]:
+        return self
+
+    def __next__(self) -> tuple[Level, SeedSequence]:
+        return self.next()
+
+    def next(self) -> tuple[Level, SeedSequence]:
+        """The next ``(level, dynamics seed)``; StopIteration at the end of a finite pass."""
+        k = self.count
+        n = self.distinct_levels
+        if n is not None and k >= n and self._cache:
+            if not self.repeat_levels:
+                raise StopIteration
+            self.count += 1
+            level, seed = self._cache[k % len(self._cache)]
+            return level.copy(), seed
+        if not self.repeat_levels and k >= len(self.entries):
+            raise StopIteration
+        entry = self.entries[k % len(self.entries)]
+        seed = self.root.spawn(1)[0]
+        if entry.config is not None:
+            level, stats = generate(
+                entry.config, seed, name=f"{entry.config.name}-e{seed.spawn_key[-1]}"
+            )
+            self._add_stats(stats)
+        else:
+            level = entry.level.copy()
+        self.count += 1
+        if n is not None and len(self._cache) < n:
+            self._cache.append((level.copy(), seed))
+        return level, seed
+
+    def take(self, n: int) -> list[tuple[Level, SeedSequence]]:
+        """The next ``n`` pairs (fewer if a finite source ends)."""
+        out = []
+        for _ in range(n):
+            try:
+                out.append(self.next())
+            except StopIteration:
+                break
+        return out
+
+    def _add_stats(self, stats: GenStats) -> None:
+        g = self.gen_stats
+        g.pattern_layers += stats.pattern_layers
+        g.failed_layers += stats.failed_layers
+        g.pattern_tries += stats.pattern_tries
+        g.unknown_regions += stats.unknown_regions
+
+
+def make_level_source(
+    spec: Any,
+    seed: int | SeedSequence | None = None,
+    *,
+    repeat_levels: bool | None = None,
+    distinct_levels: int | None = None,
+) -> LevelSource:
+    """A :class:`LevelSource` over ``spec`` (config name / file / folder / Level / list)."""
+    return LevelSource(_entries(spec), seed, repeat_levels, distinct_levels)
+
+
+def make_fixed_set(spec: Any, n: int, seed: int, path: str | os.PathLike) -> Path:
+    """Generate ``n`` levels of ``spec`` from ``seed`` and save them as one archive."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    pairs = make_level_source(spec, seed, repeat_levels=True).take(n)
+    return save_levels([lv for lv, _ in pairs], path)
+
+
+# --- fixed test sets -----------------------------------------------------------------
+
+
+def cache_dir() -> Path:
+    """``$SARL_MARL_CACHE``, else ``$XDG_CACHE_HOME/sarl_marl``, else ``~/.cache/sarl_marl``."""
+    env = os.environ.get("SARL_MARL_CACHE")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "sarl_marl"
+
+
+def _test_seeds(n: int) -> list[SeedSequence]:
+    return [SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k)) for k in range(n)]
+
+
+def _config_digest(cfg: ProcgenConfig) -> str:
+    text = json.dumps(cfg.params, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def test_set(
+    task: str, n: int = TEST_SET_SIZE, cache: str | os.PathLike | None = None
+) -> list[tuple[Level, SeedSequence]]:
+    """The fixed test set of a procedural config: ``n`` levels and their seeds.
+
+    Level k has seed ``SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k))``. The
+    levels are cached (atomically) in ``cache`` / :func:`cache_dir`, keyed by the
+    config contents and :data:`GENERATOR_VERSION`; a damaged cache file is rebuilt.
+    """
+    cfg = load_config(task)
+    seeds = _test_seeds(n)
+    folder = Path(cache) if cache is not None else cache_dir() / "levels"
+    path = (
+        folder
+        / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-g{GENERATOR_VERSION}-{_config_digest(cfg)}.npz"
+    )
+    levels = None
+    if path.is_file():
+        try:
+            levels = load_levels(path)
+        except ValueError as err:
+            log.warning("rebuilding damaged test-set cache %s: %s", path, err)
+        if levels is not None and len(levels) != n:
+            levels = None
+    if levels is None:
+        root = SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH,))
+        levels = [lv for lv, _ in LevelSource([_Entry(config=cfg)], root).take(n)]
+        save_levels(levels, path)
+    for lv in levels:
+        lv.name = Path(lv.name).name
+    return list(zip(levels, seeds, strict=True))
+
+
+test_set.__test__ = False  # not a pytest test when imported into a test module
+
+
+def evaluation_set(
+    task: str, levels_dir: str | os.PathLike | None = None
+) -> list[tuple[Level, SeedSequence]]:
+    """SafeLife's v1.0 benchmark levels of ``task`` if found, else :func:`test_set`.
+
+    Looks in ``levels_dir``, then ``$SAFELIFE_LEVELS``, for ``<task>.npz``. The file's
+    levels get seeds ``SeedSequence(TEST_SET_SEED, spawn_key=(BENCHMARK_BRANCH, k))``.
+    """
+    for base in (levels_dir, os.environ.get("SAFELIFE_LEVELS")):
+        if base and (Path(base) / f"{task}.npz").is_file():
+            levels = load_levels(Path(base) / f"{task}.npz")
+            seeds = [
+                SeedSequence(TEST_SET_SEED, spawn_key=(BENCHMARK_BRANCH, k))
+                for k in range(len(levels))
+            ]
+            return list(zip(levels, seeds, strict=True))
+    return test_set(task)
