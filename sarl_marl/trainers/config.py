@@ -46,7 +46,7 @@ class TrainConfig:
     an env with set_shaping)."""
     safe_agent: str | None = None
     """Zero-shot: checkpoint of another run whose safe agent is loaded and frozen."""
-    steps: int = 100_000
+    steps: int = 50_000
     """Total task-agent environment steps (all training envs together)."""
     envs: int = 16
     """Number of parallel training environments."""
