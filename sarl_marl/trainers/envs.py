@@ -93,8 +93,8 @@ def make_vector_env(req: EnvRequest):
 
 def resolve_test_levels(cfg) -> list:
     """The fixed test levels: ``cfg.test_levels`` (a .npz file or folder) or the task's
-    100-level test set (``sarl_marl.safelife.level_sets.test_levels`` when available,
-    else the task's SafeLife v1.0 archive)."""
+    100-level test set (``sarl_marl.safelife.level_sets.test_set``, generated from a
+    documented seed, disjoint from training; else the task's SafeLife v1.0 archive)."""
     from sarl_marl.safelife.level import load_levels
 
     if cfg.test_levels is not None:
@@ -110,8 +110,9 @@ def resolve_test_levels(cfg) -> list:
             from sarl_marl.safelife import level_sets
         except ImportError:
             level_sets = None
-        if level_sets is not None and hasattr(level_sets, "test_levels"):
-            levels = list(level_sets.test_levels(cfg.task))
+        if level_sets is not None and hasattr(level_sets, "test_set"):
+            pairs = level_sets.test_set(cfg.task, n=cfg.eval_levels or level_sets.TEST_SET_SIZE)
+            levels = [lv for lv, _seed in pairs]
         else:
             from sarl_marl._levels import default_levels_dir
 
