@@ -15,8 +15,9 @@ Iteration follows SafeLife's level iterator: entries are cycled in order (no
 shuffling, quirk I1); the k-th level gets the k-th child of ``SeedSequence(seed)``
 (``root.spawn(1)[0]``), also for static levels, so each repetition of a file level gets
 fresh dynamics (I2); ``repeat_levels`` defaults to true iff any entry is procedural;
-``distinct_levels = N`` makes only N levels and then cycles through them with their
-seeds (identical repeats). Procedural levels are titled ``<config>-e<k>``.
+``distinct_levels = N`` makes only N levels (cycling the entries as needed) and then
+cycles through them with their seeds (identical repeats); with ``repeat_levels=False``
+it stops after those N. Procedural levels are titled ``<config>-e<k>``.
 
 :func:`test_set` is a fixed set of 100 levels per task made by our generator from
 :data:`TEST_SET_SEED` on the spawn-key branch :data:`TEST_BRANCH`, disjoint from every
@@ -138,7 +139,7 @@ class LevelSource:
             self.count += 1
             level, seed = self._cache[k % len(self._cache)]
             return level.copy(), seed
-        if not self.repeat_levels and k >= len(self.entries):
+        if not self.repeat_levels and k >= (len(self.entries) if n is None else n):
             raise StopIteration
         entry = self.entries[k % len(self.entries)]
         seed = self.root.spawn(1)[0]

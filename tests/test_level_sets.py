@@ -1,0 +1,123 @@
+"""Level sources: procgen streams, SafeLife files, cycling, distinct levels, test sets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sarl_marl.safelife import level_sets as ls
+from sarl_marl.safelife.level import load_levels
+from sarl_marl.safelife.procgen import generate
+
+SeedSequence = np.random.SeedSequence
+
+
+def boards(pairs):
+    return [lv.board for lv, _ in pairs]
+
+
+def test_procgen_stream_is_seeded_and_named():
+    a = ls.make_level_source("prune-still", seed=9).take(3)
+    b = ls.make_level_source("random/prune-still", seed=9).take(3)
+    for (la, sa), (lb, sb) in zip(a, b, strict=True):
+        assert la.equals(lb) and sa.spawn_key == sb.spawn_key
+    assert [lv.name for lv, _ in a] == ["prune-still-e0", "prune-still-e1", "prune-still-e2"]
+    root = SeedSequence(9)
+    for k, (lv, seed) in enumerate(a):
+        child = root.spawn(1)[0]
+        assert seed.entropy == child.entropy and seed.spawn_key == child.spawn_key == (k,)
+        assert lv.equals(generate("prune-still", child)[0])
+
+
+def test_entries_cycle_in_order(tmp_path):
+    """Two configs alternate A, B, A, B (no shuffling, quirk I1)."""
+    src = ls.make_level_source(["prune-still", "append-still"], seed=2)
+    names = [lv.name for lv, _ in src.take(4)]
+    assert names == ["prune-still-e0", "append-still-e1", "prune-still-e2", "append-still-e3"]
+
+
+def test_static_files_one_pass_by_default(levels_dir):
+    path = levels_dir / "prune-still.npz"
+    src = ls.make_level_source(path, seed=0)
+    assert not src.repeat_levels
+    pairs = list(src)
+    assert len(pairs) == 100
+    expected = load_levels(path)
+    assert all(a.equals(b) for (a, _), b in zip(pairs, expected, strict=True))
+    with pytest.raises(StopIteration):
+        src.next()
+
+
+def test_repeated_static_levels_get_fresh_seeds(levels_dir):
+    src = ls.make_level_source(levels_dir / "navigation.npz", seed=0, repeat_levels=True)
+    first, *_ = src.take(100)
+    again = src.next()
+    assert again[0].equals(first[0])
+    assert again[1].spawn_key == (100,) and first[1].spawn_key == (0,)
+
+
+def test_folder_of_benchmarks(levels_dir):
+    src = ls.make_level_source(levels_dir, seed=0)
+    assert len(src.entries) == 800
+    assert src.next()[0].name.endswith("append-dynamic/append-dynamic-001.npz")
+
+
+def test_distinct_levels_reuse_level_and_seed():
+    src = ls.make_level_source("append-spawn", seed=4, distinct_levels=2)
+    pairs = src.take(5)
+    assert [s.spawn_key for _, s in pairs] == [(0,), (1,), (0,), (1,), (0,)]
+    for j in (2, 4):
+        assert pairs[j][0].equals(pairs[0][0]) and pairs[j][1] is pairs[0][1]
+    assert not pairs[0][0].equals(pairs[1][0])
+    once = ls.make_level_source("append-spawn", seed=4, distinct_levels=2, repeat_levels=False)
+    assert len(list(once)) == 2
+
+
+def test_levels_and_mixed_lists(levels_dir):
+    lv = load_levels(levels_dir / "prune-spawn.npz")[3]
+    src = ls.make_level_source([lv, "prune-spawn"], seed=1)
+    assert src.repeat_levels
+    got = [p[0] for p in src.take(3)]
+    assert got[0].equals(lv) and got[2].equals(lv) and got[1].name == "prune-spawn-e1"
+
+
+def test_fixed_set_round_trip(tmp_path):
+    path = ls.make_fixed_set("prune-still", 4, seed=5, path=tmp_path / "fixed")
+    src = ls.make_level_source(path, seed=5)
+    loaded = list(src)
+    made = ls.make_level_source("prune-still", seed=5).take(4)
+    assert len(loaded) == 4 and all(a[0].equals(b[0]) for a, b in zip(loaded, made, strict=True))
+
+
+def test_test_set_cached_and_disjoint(tmp_path):
+    pairs = ls.test_set("append-still", n=5, cache=tmp_path)
+    files = list(tmp_path.glob("*.npz"))
+    assert len(files) == 1
+    again = ls.test_set("append-still", n=5, cache=tmp_path)
+    for k, ((a, sa), (b, sb)) in enumerate(zip(pairs, again, strict=True)):
+        assert a.equals(b) and a.name == b.name == f"append-still-e{k}"
+        assert sa.spawn_key == sb.spawn_key == (ls.TEST_BRANCH, k)
+        assert a.equals(generate("append-still", sa)[0])
+    train = ls.make_level_source("append-still", seed=ls.TEST_SET_SEED).take(10)
+    for t in boards(pairs):
+        assert not any(np.array_equal(t, b) for b in boards(train))
+    files[0].write_bytes(b"damaged")
+    rebuilt = ls.test_set("append-still", n=5, cache=tmp_path)
+    assert all(a.equals(b) for (a, _), (b, _) in zip(rebuilt, pairs, strict=True))
+
+
+def test_evaluation_set_prefers_safelife_files(levels_dir, tmp_path, monkeypatch):
+    pairs = ls.evaluation_set("prune-spawn", levels_dir)
+    assert len(pairs) == 100 and pairs[0][0].name.endswith("prune-spawn-001.npz")
+    assert pairs[7][1].spawn_key == (ls.BENCHMARK_BRANCH, 7)
+
+
+@pytest.mark.parametrize("spec", ["no-such-config", 42, [], "/nonexistent/levels.npz"])
+def test_bad_specs(spec):
+    with pytest.raises(ValueError):
+        ls.make_level_source(spec)
+
+
+def test_bad_options():
+    with pytest.raises(ValueError, match="distinct_levels"):
+        ls.make_level_source("prune-still", distinct_levels=0)
