@@ -23,6 +23,7 @@ per-agent semantics RLlib's ``MultiAgentEpisode`` expects.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -96,6 +97,27 @@ class SafeLifeRLlibEnv(ParallelPettingZooEnv):
 
 def _float_obs(obs: dict) -> dict:
     return {a: o.astype(np.float32) for a, o in obs.items()}
+
+
+def ray_init(address: str | None = None, **kwargs) -> None:
+    """Start (or join, with ``address``) Ray so that workers can import this example
+    and ``sarl_marl``: locally through PYTHONPATH, on a cluster by uploading this
+    folder (``working_dir``) and the ``sarl_marl`` package (``py_modules``)."""
+    import os
+
+    import ray
+
+    import sarl_marl
+
+    here = Path(__file__).resolve().parent
+    if address is None:
+        path = [str(here), str(Path(sarl_marl.__file__).resolve().parents[1])]
+        path += [os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []
+        runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(path)}}
+    else:
+        runtime_env = {"working_dir": str(here), "py_modules": [sarl_marl],
+                       "excludes": ["__pycache__"]}  # fmt: skip
+    ray.init(address=address, include_dashboard=False, runtime_env=runtime_env, **kwargs)
 
 
 def env_creator(env_config: dict[str, Any]) -> SafeLifeRLlibEnv:
@@ -182,7 +204,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
     import ray
 
     if not ray.is_initialized():
-        ray.init(address=args.address, include_dashboard=False)
+        ray_init(args.address)
     env_config = {"task": args.task, "seed": args.seed, "view_shape": (args.view, args.view),
                   "time_limit": args.time_limit}  # fmt: skip
     config = build_config(env_config, args.env_runners, args.envs_per_runner, seed=args.seed,

@@ -35,7 +35,7 @@ from ray.rllib.core.columns import Columns
 from sarl_marl.trainers.distances import make_distance
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from rllib_independent_ppo import SMALL_CONV, build_config, summarize  # noqa: E402
+from rllib_independent_ppo import SMALL_CONV, build_config, ray_init, summarize  # noqa: E402
 
 TASK, SAFE = "task", "safe"
 DISTANCE_KEY = "sarl_distance"
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
     import ray
 
     if not ray.is_initialized():
-        ray.init(address=args.address, include_dashboard=False)
+        ray_init(args.address)
     env_config = {"task": args.task, "seed": args.seed, "view_shape": (args.view, args.view),
                   "time_limit": args.time_limit}  # fmt: skip
     config = build_sarl_config(

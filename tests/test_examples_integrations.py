@@ -51,8 +51,8 @@ def ray_session():
     ray = pytest.importorskip("ray")
     pytest.importorskip("ray.rllib")
     started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    if started:  # workers import the examples and sarl_marl through this runtime env
+        load_example("rllib_independent_ppo").ray_init(num_cpus=2, log_to_driver=False)
     yield ray
     if started:
         ray.shutdown()
@@ -249,8 +249,20 @@ def test_rllib_sarl_regulariser_respects_the_loss_mask():
 @pytest.mark.integration
 def test_rllib_sarl_example_trains(ray_session):
     mod = load_example("rllib_sarl")
-    history = mod.main(["--iterations", "1", "--small", "--envs-per-runner", "1", "--beta",
-                        "0.5", *TINY_ENV])  # fmt: skip
+    history = mod.main(
+        [
+            "--iterations",
+            "1",
+            "--small",
+            "--envs-per-runner",
+            "1",
+            "--beta",
+            "0.5",
+            "--env-runners",
+            "1",
+            *TINY_ENV,
+        ]
+    )  # one remote env runner
     assert len(history) == 1 and history[0]["task/distance"] > 0
     assert {"task/loss", "safe/loss"} <= set(history[0])
 
