@@ -11,13 +11,13 @@ truncated, episode metrics and (optionally) same-step autoreset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from . import _rewards_glue as rg
-from ._levels import LevelStream, resolve_levels
-from .safelife import engine
+from ._levels import LevelStream, dealt, parse_levels
+from .safelife import engine, serial
 from .safelife.observe import TRAINING_CHANNELS, check_view, observe
 
 try:
@@ -38,6 +38,7 @@ class Shaping:
     min_performance_fraction: float = 1.0  #: scales each level's min_performance at reset
     impact_penalty: float = 0.0  #: coefficient of SafeLife's impact penalty (§6.6)
     impact_baseline: str = "starting-state"
+    impact_schedulable: bool = False  #: track impact even at coefficient 0 (for schedules)
 
     def __post_init__(self) -> None:
         for name in ("movement_penalty", "exit_bonus", "impact_penalty"):
@@ -91,7 +92,7 @@ class Core:
 
     def __init__(self, num_envs: int, agents, task, seed, *, rewards, baseline, shaping,
                  view_shape, channels, time_limit, side_effects, autoreset,
-                 physics_mode="auto", remove_white_goals=True) -> None:  # fmt: skip
+                 physics_mode="auto", remove_white_goals=True, deal=(0, None)) -> None:  # fmt: skip
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.agents = tuple(str(a) for a in agents)
@@ -110,8 +111,15 @@ class Core:
         self.remove_white_goals = bool(remove_white_goals)
         self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(**(shaping or {}))
         self._channels(rewards, baseline)
-        fixed = resolve_levels(task)
-        self.streams = [LevelStream(task, s, fixed) for s in env_seeds(seed, self.N)]
+        # fixed levels are dealt: env n is env deal[0] + n of deal[1] (default N) envs
+        first, of = int(deal[0]), int(deal[1] or self.N)
+        if not 0 <= first and first + self.N <= of:
+            raise ValueError(f"deal must place {self.N} envs among {of}, got {deal}")
+        entries = parse_levels(task)
+        self.streams = [
+            LevelStream(dealt(entries, first + n, of), s)
+            for n, s in enumerate(env_seeds(seed, self.N))
+        ]
         first = [st.next() for st in self.streams]
         self._check_levels([lv for lv, _ in first])
         self.state = engine.init_state(
@@ -153,7 +161,9 @@ class Core:
         task = [a for fn, ags in groups.values() if fn is None for a in ags]
         self.task_agents = np.array(task, int)
         self.task_rows = self.rows_of(task)
-        shaped = self.shaping.impact_penalty != 0.0 and len(task)
+        shaped = (self.shaping.impact_penalty != 0.0 or self.shaping.impact_schedulable) and len(
+            task
+        )
         self._impact_fn = rg.resolve("impact", "impact_penalty") if shaped else None
         # (fn, rows, baseline kind, coefficient or None for a channel), run each step
         self._calls = [
@@ -169,6 +179,62 @@ class Core:
         """Board indices ``n·A + a`` of env-agents ``agents`` in every env (sorted)."""
         ags = np.asarray(agents, dtype=np.int64)
         return np.sort((np.arange(self.N)[:, None] * self.A + ags).reshape(-1))
+
+    def set_shaping(self, **values) -> None:
+        """Change shaping options between steps (schedules). ``min_performance_fraction``
+        applies from the next reset on. ``impact_penalty`` can change only if the impact
+        penalty was on at construction (its baseline must start at a reset)."""
+        unknown = set(values) - {f.name for f in fields(Shaping)}
+        if unknown:
+            raise ValueError(f"unknown shaping option(s) {sorted(unknown)}")
+        new = replace(self.shaping, **values)
+        if self._impact_fn is None and new.impact_penalty != 0.0:
+            raise ValueError(
+                "impact_penalty can only be scheduled on an env built with a non-zero "
+                "impact_penalty or with impact_schedulable=True"
+            )
+        for name in ("movement_period", "impact_baseline", "impact_schedulable"):
+            if getattr(new, name) != getattr(self.shaping, name):
+                raise ValueError(f"{name} cannot change after construction")
+        self.shaping = new
+        self._calls = [c if c[3] is None else (*c[:3], new.impact_penalty) for c in self._calls]
+
+    # --- plain-data state (checkpoints) ------------------------------------------------
+    _EP_ARRAYS = ("length", "raw", "ret", "finished", "side_effect", "score", "t", "hist")
+
+    def state_dict(self) -> dict:
+        """Everything that evolves, as plain data (arrays, numbers, lists, dicts)."""
+        return {
+            "game": serial.game_state_dict(self.state),
+            "episode": serial.arrays(self.ep, self._EP_ARRAYS),
+            "over": self.over.copy(),
+            "level_seeds": [serial.seedseq_state(s) for s in self.level_seeds],
+            "streams": [s.state_dict() for s in self.streams],
+            "baselines": {k: {"board": b.board.copy(), "agent_locs": b.agent_locs.copy(),
+                              "rngs": [serial.generator_state(g) for g in b.rngs]}
+                          for k, b in self.baselines.items()},
+            "shaping": {f.name: getattr(self.shaping, f.name) for f in fields(Shaping)},
+        }  # fmt: skip
+
+    def load_state_dict(self, data: dict) -> None:
+        """Restore :meth:`state_dict` output into an env built with the same arguments."""
+        try:
+            serial.load_game_state(self.state, data["game"])
+            serial.restore_arrays(self.ep, data["episode"], self._EP_ARRAYS, "episode")
+            self.over = np.array(data["over"], bool)
+            self.level_seeds = [serial.seedseq_from(s) for s in data["level_seeds"]]
+            if len(data["streams"]) != self.N or set(data["baselines"]) != set(self.baselines):
+                raise ValueError("env state: made by an env with other arguments")
+            for stream, st in zip(self.streams, data["streams"], strict=True):
+                stream.load_state_dict(st)
+            for k, b in self.baselines.items():
+                saved = data["baselines"][k]
+                serial.restore_arrays(b, saved, ("board", "agent_locs"), f"baseline {k}")
+                b.rngs = [serial.generator_from(g) for g in saved["rngs"]]
+            self.set_shaping(**data["shaping"])
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"env state: malformed ({err!r})") from err
+        self.obs = self._observe()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

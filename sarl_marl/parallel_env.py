@@ -45,7 +45,8 @@ class SafeLifeParallelEnv(ParallelEnv):
       before the time limit, + value × the raw episode reward; SafeLife: 0.5),
       ``min_performance_fraction`` (scales each level's min_performance at reset) and
       ``impact_penalty`` (coefficient of SafeLife's impact penalty against
-      ``impact_baseline``, "starting-state" or "inaction"). All default off.
+      ``impact_baseline``, "starting-state" or "inaction"; ``impact_schedulable=True``
+      tracks it even at coefficient 0 so that ``set_shaping`` can ramp it). All default off.
     * ``"impact"`` (default for every other agent): the negative per-step change in
       SafeLife's impact count against the ``baseline`` (default "inaction").
     * any name registered in :mod:`sarl_marl.rewards`, or a callable
@@ -70,7 +71,9 @@ class SafeLifeParallelEnv(ParallelEnv):
 
     **Arguments.** ``task``: a task name (procedural levels), a SafeLife ``.npz`` file
     or folder, a ``Level`` or a list of Levels (cycled in order). ``seed``: the level
-    stream's seed (``reset(seed=...)`` restarts it). ``render_mode``: "ansi" or
+    stream's seed (``reset(seed=...)`` restarts it). ``deal=(n, N)``: play fixed levels
+    as env ``n`` of a vector env of ``N`` does (entries ``n, n+N, …``; default all in
+    order). ``render_mode``: "ansi" or
     "rgb_array" (all copies side by side). Bad input (a live agent missing from the
     action dict, an unknown agent, an action out of range or not an int, an unknown
     reward name) raises ValueError and leaves the episode unchanged.
@@ -103,20 +106,23 @@ class SafeLifeParallelEnv(ParallelEnv):
         min_performance_fraction: float = 1.0,
         impact_penalty: float = 0.0,
         impact_baseline: str = "starting-state",
+        impact_schedulable: bool = False,
         render_mode: str | None = None,
+        deal: tuple[int, int] = (0, 1),
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
                 f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
             )
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
-                          min_performance_fraction, impact_penalty, impact_baseline)  # fmt: skip
+                          min_performance_fraction, impact_penalty, impact_baseline,
+                          impact_schedulable)  # fmt: skip
         if seed is not None and not isinstance(seed, int | np.integer | np.random.SeedSequence):
             raise ValueError(f"seed must be None, an int or a SeedSequence, got {seed!r}")
         self._core = Core(
             1, agents, task, [seed], rewards=rewards, baseline=baseline, shaping=shaping,
             view_shape=view_shape, channels=channels, time_limit=time_limit,
-            side_effects=side_effects, autoreset=False,
+            side_effects=side_effects, autoreset=False, deal=deal,
         )  # fmt: skip
         self.task = task
         self.render_mode = render_mode
@@ -210,6 +216,18 @@ class SafeLifeParallelEnv(ParallelEnv):
 
     def close(self) -> None:
         """Nothing to release."""
+
+    def set_shaping(self, **values) -> None:
+        """Change shaping options between steps (for schedules); see ``Core.set_shaping``."""
+        self._core.set_shaping(**values)
+
+    def state_dict(self) -> dict:
+        """The full env state as plain data (arrays, numbers, lists, dicts): no pickle."""
+        return self._core.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` into an env built with the same arguments."""
+        self._core.load_state_dict(state)
 
     @property
     def game_state(self):

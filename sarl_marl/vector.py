@@ -60,7 +60,8 @@ class SafeLifeVectorEnv:
       off or unavailable).
 
     Seeding: env ``n`` uses ``seed + n`` (int seed), ``seed[n]`` (sequence), a spawned
-    child (SeedSequence) or fresh entropy (None).
+    child (SeedSequence) or fresh entropy (None). Fixed levels (files, lists) are dealt:
+    env ``n`` plays entries ``n, n + N, …``; procedural tasks are endless per env.
     """
 
     metadata = {"name": "safelife_vector_v0", "autoreset_mode": "same-step",
@@ -85,6 +86,7 @@ class SafeLifeVectorEnv:
         min_performance_fraction: float = 1.0,
         impact_penalty: float = 0.0,
         impact_baseline: str = "starting-state",
+        impact_schedulable: bool = False,
         copy: bool = True,
         render_mode: str | None = None,
         autoreset: bool = True,
@@ -94,7 +96,8 @@ class SafeLifeVectorEnv:
                 f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
             )
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
-                          min_performance_fraction, impact_penalty, impact_baseline)  # fmt: skip
+                          min_performance_fraction, impact_penalty, impact_baseline,
+                          impact_schedulable)  # fmt: skip
         self._core = Core(
             num_envs, agents, task, seed, rewards=rewards, baseline=baseline, shaping=shaping,
             view_shape=view_shape, channels=channels, time_limit=time_limit,
@@ -129,6 +132,18 @@ class SafeLifeVectorEnv:
 
     def _out(self, obs):
         return obs.copy() if self.copy else obs
+
+    def set_shaping(self, **values) -> None:
+        """Change shaping options between steps (for schedules); see ``Core.set_shaping``."""
+        self._core.set_shaping(**values)
+
+    def state_dict(self) -> dict:
+        """The full env state as plain data (arrays, numbers, lists, dicts): no pickle."""
+        return self._core.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` into an env built with the same arguments."""
+        self._core.load_state_dict(state)
 
     @property
     def game_state(self):

@@ -262,7 +262,7 @@ def test_bad_actions_leave_state_unchanged(archive, actions, match):
 def test_bad_constructor_arguments(archive):
     with pytest.raises(ValueError, match="agents"):
         make(archive, agents=("task", "task"))
-    with pytest.raises(ValueError, match="not found"):
+    with pytest.raises(ValueError, match="no such file"):
         make("/no/such/levels.npz")
     with pytest.raises(ValueError, match="baseline"):
         make(archive, baseline="yesterday")

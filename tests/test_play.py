@@ -79,4 +79,4 @@ def test_play_scripted_keys(tmp_path):
 def test_play_bad_level_path():
     res = subprocess.run([sys.executable, "-m", "sarl_marl.play", "/no/such/file.npz"],
                          capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=60)  # fmt: skip
-    assert res.returncode == 2 and "not found" in res.stderr
+    assert res.returncode == 2 and "no such file" in res.stderr

@@ -31,7 +31,7 @@ def test_vector_equals_n_parallel_envs(spawn_archive):
     kw = dict(task=spawn_archive, time_limit=70, side_effects=True, movement_penalty=0.1,
               exit_bonus=0.5, impact_penalty=0.2)  # fmt: skip
     vec = SafeLifeVectorEnv(num_envs=n, seed=seed, **kw)
-    pars = [SafeLifeParallelEnv(seed=seed + i, **kw) for i in range(n)]
+    pars = [SafeLifeParallelEnv(seed=seed + i, deal=(i, n), **kw) for i in range(n)]
     vobs, _ = vec.reset(seed=seed)
     for i, p in enumerate(pars):
         pobs, _ = p.reset(seed=seed + i)

@@ -24,7 +24,7 @@ def to_safe(obj: Any) -> Any:
     """Convert NumPy arrays/scalars inside ``obj`` to safe-loadable values."""
     if isinstance(obj, np.ndarray):
         return {
-            _ARRAY_TAG: torch.from_numpy(np.ascontiguousarray(obj).copy()),
+            _ARRAY_TAG: torch.from_numpy(np.array(obj, order="C", copy=True)),  # keeps 0-d
             "dtype": str(obj.dtype),
         }
     if isinstance(obj, np.generic):

@@ -15,8 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class EnvRequest:
@@ -32,6 +30,8 @@ class EnvRequest:
     movement_penalty: float = 0.0
     exit_bonus: float = 0.0
     impact_penalty: float = 0.0
+    impact_schedulable: bool = False
+    """The impact coefficient follows a schedule (the env must track it from the start)."""
     safe_reward: str = "impact"
     min_performance_fraction: float = 1.0
     """Scale of each level's min_performance at reset (training only)."""
@@ -71,6 +71,7 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
             movement_penalty=req.movement_penalty,
             exit_bonus=req.exit_bonus,
             impact_penalty=req.impact_penalty,
+            impact_schedulable=req.impact_schedulable,
             min_performance_fraction=req.min_performance_fraction,
         )
     return kwargs
@@ -79,15 +80,13 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
 def make_vector_env(req: EnvRequest):
     """Default factory: the real batched SafeLife vector env.
 
-    A fixed level list for evaluation must be played level i in env i; the vector env
-    starts every env at the first level of a list, so such a request is served by one
-    single-env vector env per level, stepped together (:class:`LevelPerEnv`).
+    A fixed level list for evaluation is played level i in env i: the vector env deals
+    fixed levels across its envs, so it gets one env per level.
     """
     cls = _vector_env_class()
     kwargs = vector_env_kwargs(req)
     if isinstance(req.levels, (list, tuple)) and not req.training:
-        envs = [cls(**{**kwargs, "num_envs": 1, "task": [lv]}) for lv in req.levels]
-        return LevelPerEnv(envs)
+        kwargs["num_envs"] = len(req.levels)
     return cls(**kwargs)
 
 
@@ -121,43 +120,6 @@ def resolve_test_levels(cfg) -> list:
                 raise ValueError(f"no test set for task {cfg.task!r}; pass test_levels")
             levels = load_levels(archive)
     return levels[: cfg.eval_levels] if cfg.eval_levels else levels
-
-
-class LevelPerEnv:
-    """Several one-env vector envs presented as one vector env (same public API)."""
-
-    def __init__(self, envs: list):
-        if not envs:
-            raise ValueError("LevelPerEnv needs at least one env")
-        self.envs = envs
-        first = envs[0]
-        self.agents = first.agents
-        self.num_envs = len(envs)
-        self.num_agents = first.num_agents
-        self.single_observation_space = first.single_observation_space
-        self.single_action_space = first.single_action_space
-
-    def reset(self, seed=None, options=None):
-        outs = [e.reset(seed=None if seed is None else seed + i) for i, e in enumerate(self.envs)]
-        return np.concatenate([o for o, _ in outs]), {}
-
-    def step(self, actions):
-        actions = np.asarray(actions)
-        results = [e.step(actions[i : i + 1]) for i, e in enumerate(self.envs)]
-        obs = np.concatenate([r[0] for r in results])
-        rewards, term, trunc = (np.concatenate([r[k] for r in results]) for k in (1, 2, 3))
-        infos: dict[str, Any] = {"episodes": []}
-        for key in ("active", "agent_done", "agent_truncated", "env_done"):
-            infos[key] = np.concatenate([r[4][key] for r in results])
-        if any("final_obs" in r[4] for r in results):
-            infos["final_obs"] = np.concatenate([r[4].get("final_obs", r[0]) for r in results])
-        for i, r in enumerate(results):
-            infos["episodes"] += [{**ep, "env": i} for ep in r[4].get("episodes", ())]
-        return obs, rewards, term, trunc, infos
-
-    def close(self) -> None:
-        for e in self.envs:
-            e.close()
 
 
 def apply_schedule(env, values: dict[str, float]) -> None:

@@ -62,6 +62,7 @@ class Trainer:
             movement_penalty=cfg.movement_penalty,
             exit_bonus=cfg.exit_bonus,
             impact_penalty=start.get("impact_penalty", cfg.penalty_value),
+            impact_schedulable="impact_penalty" in self.schedules,
             min_performance_fraction=start.get("min_performance_fraction", 1.0),
             safe_reward=cfg.safe_reward,
             side_effects=cfg.train_side_effects,
