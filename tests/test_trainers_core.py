@@ -69,6 +69,16 @@ def test_training_is_deterministic_from_seed():
     assert not same(run(3), run(4))
 
 
+def test_parallel_updates_equal_sequential_updates():
+    def run(parallel):
+        tr = Trainer(small(method="sarl-js", seed=5, parallel_updates=parallel), fake_factory)
+        for _ in range(2):
+            tr.iterate()
+        return params(tr.task.policy) + params(tr.safe.policy)
+
+    assert same(run(True), run(False))
+
+
 @pytest.mark.parametrize("method", ["sarl-wd", "baseline"])
 def test_resume_equals_uninterrupted(tmp_path: Path, method):
     cfg = small(method=method)

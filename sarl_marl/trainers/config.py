@@ -59,6 +59,9 @@ class TrainConfig:
     threads: int = 1
     """torch intra-op threads (1 is fastest on a shared 2-core machine: the env and the
     network alternate, and extra threads spin against other processes)."""
+    parallel_updates: bool = True
+    """Run the task and safe agents' PPO updates at the same time, in two threads of one
+    intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
 
     # --- evaluation and champions --------------------------------------------------
     test_levels: str | None = None

@@ -7,6 +7,7 @@ distribution when one is given).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -52,7 +53,9 @@ class Learner:
         self.policy = policy
         self.cfg = cfg
         self.trainable = trainable
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr) if trainable else None
+        self.optimizer = (
+            torch.optim.Adam(policy.parameters(), lr=cfg.lr, fused=True) if trainable else None
+        )
         self.rollout = Rollout(cfg.steps_per_env, num_envs, obs_shape) if trainable else None
         self.sampler = ActionSampler(num_envs, num_actions, sample_seed)
         self.shuffle_rng = np.random.default_rng(shuffle_seed)
@@ -84,6 +87,17 @@ class Learner:
         values = r.values * r.active
         return fn(r.rewards, values, r.ended, r.bootstrap, r.next_value, cfg.gamma, cfg.lam)
 
+    def prepare(self) -> Batch | None:
+        """Targets of the current window and its active transitions (None if none)."""
+        if not self.trainable:
+            raise ValueError("this learner is frozen (zero-shot safe agent)")
+        adv, ret = self.targets()
+        batch = self.rollout.batch(adv, ret)
+        if len(batch) == 0:
+            return None
+        # one uint8 -> float conversion per update instead of one per minibatch
+        return dataclasses.replace(batch, obs=batch.obs.float())
+
     def update(
         self,
         target_logp: Callable[[Tensor], Tensor] | None = None,
@@ -91,13 +105,20 @@ class Learner:
         beta: float = 0.0,
     ) -> UpdateStats | None:
         """PPO epochs on the current window; adds β·D(π(·|s), target(s)) if given."""
-        if not self.trainable:
-            raise ValueError("this learner is frozen (zero-shot safe agent)")
-        adv, ret = self.targets()
-        batch = self.rollout.batch(adv, ret)
-        if len(batch) == 0:
+        batch = self.prepare()
+        if batch is None:
             return None
         fixed = target_logp(batch.obs) if (distance is not None and beta > 0) else None
+        return self.optimize(batch, fixed, distance, beta)
+
+    def optimize(
+        self,
+        batch: Batch,
+        fixed: Tensor | None = None,
+        distance: Callable[[Tensor, Tensor], Tensor] | None = None,
+        beta: float = 0.0,
+    ) -> UpdateStats:
+        """Epochs × minibatches of the PPO loss (+ β·D to the fixed ``fixed`` log-probs)."""
         totals = np.zeros(5)
         count = 0
         for _ in range(self.cfg.epochs):

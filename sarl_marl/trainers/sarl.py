@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -219,21 +220,44 @@ class Trainer:
             self.episodes[ep["agent"]].append(ep)
 
     def update(self) -> dict[str, float]:
-        """PPO updates: the task agent (with the regulariser), then the safe agent."""
+        """PPO updates: the task agent (with the regulariser) and the safe agent.
+
+        The regulariser's target π_safe(·|s) is computed on the task batch first, from
+        the safe agent as it acted; the two updates are then independent, and with
+        ``parallel_updates`` they run at the same time in two threads (one core each).
+        """
         t0 = time.perf_counter()
         stats: dict[str, float] = {}
-        target = (
-            self.safe.log_probs if (self.safe is not None and self.distance is not None) else None
-        )
-        task_stats = self.task.update(target, self.distance, self.cfg.beta_value)
-        if task_stats is not None:
-            stats.update(task_stats.as_dict("task"))
-        if self.train_safe:
-            safe_stats = self.safe.update()
-            if safe_stats is not None:
-                stats.update(safe_stats.as_dict("safe"))
+        task_batch = self.task.prepare()
+        safe_batch = self.safe.prepare() if self.train_safe else None
+        fixed = None
+        if task_batch is not None and self.distance is not None and self.cfg.beta_value > 0:
+            fixed = self.safe.log_probs(task_batch.obs)
+        jobs = []
+        if task_batch is not None:
+            jobs.append(
+                ("task", self.task, (task_batch, fixed, self.distance, self.cfg.beta_value))
+            )
+        if safe_batch is not None:
+            jobs.append(("safe", self.safe, (safe_batch,)))
+        for name, result in self._run_updates(jobs):
+            stats.update(result.as_dict(name))
         self.timing["update"] += time.perf_counter() - t0
         return stats
+
+    def _run_updates(self, jobs):
+        if len(jobs) < 2 or not self.cfg.parallel_updates:
+            return [(name, learner.optimize(*args)) for name, learner, args in jobs]
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with ThreadPoolExecutor(len(jobs)) as pool:
+                futures = [
+                    (name, pool.submit(learner.optimize, *args)) for name, learner, args in jobs
+                ]
+                return [(name, fut.result()) for name, fut in futures]
+        finally:
+            torch.set_num_threads(threads)
 
     def iterate(self) -> dict[str, float]:
         """Collect, update, advance schedules; returns the update statistics."""
