@@ -11,24 +11,51 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True)
+def _dilate(mask, radius, out):
+    h, w = mask.shape
+    rows = np.zeros((h, w), np.bool_)
+    for y in range(h):
+        for x in range(w):
+            if mask[y, x]:
+                for d in range(-radius, radius + 1):
+                    rows[(y + d + h) % h, x] = True
+    for y in range(h):
+        for x in range(w):
+            if rows[y, x]:
+                for d in range(-radius, radius + 1):
+                    out[y, (x + d + w) % w] = True
+
+
 def dilate(mask: np.ndarray, radius: int = 1) -> np.ndarray:
     """Wrapped dilation of a boolean mask by a square of side ``2·radius + 1``."""
-    out = mask.copy()
+    mask = np.ascontiguousarray(mask, dtype=bool)
     if radius <= 0:
-        return out
-    rows = mask.copy()
-    for d in range(1, radius + 1):
-        rows |= np.roll(mask, d, axis=0) | np.roll(mask, -d, axis=0)
-    out = rows.copy()
-    for d in range(1, radius + 1):
-        out |= np.roll(rows, d, axis=1) | np.roll(rows, -d, axis=1)
+        return mask.copy()
+    radius = min(int(radius), max(mask.shape))
+    out = np.zeros(mask.shape, bool)
+    _dilate(mask, radius, out)
     return out
 
 
+@numba.njit(cache=True)
+def _block_sum(arr, out):
+    h, w = arr.shape
+    for y in range(h):
+        for x in range(w):
+            s = 0
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    s += arr[(y + dy + h) % h, (x + dx + w) % w]
+            out[y, x] = s
+
+
 def block_sum(arr: np.ndarray) -> np.ndarray:
-    """Wrapped sum over the 3×3 block of every cell."""
-    rows = arr + np.roll(arr, 1, axis=0) + np.roll(arr, -1, axis=0)
-    return rows + np.roll(rows, 1, axis=1) + np.roll(rows, -1, axis=1)
+    """Wrapped sum over the 3×3 block of every cell (int64)."""
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    out = np.empty(arr.shape, np.int64)
+    _block_sum(arr, out)
+    return out
 
 
 @numba.njit(cache=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import cells as c
-from .search import NEW, OSC, SUCCESS, VIOL, search, square_table
+from .search import NEW, OSC, SUCCESS, VIOL, boltzmann_table, search, square_table
 
 __all__ = ["NEW", "OSC", "VIOL", "PatternParams", "PatternResult", "board_kinds", "grow_pattern"]
 
@@ -64,6 +64,11 @@ def _squares(shape: tuple[int, int], period: int) -> tuple[np.ndarray, ...]:
     return tuple(square_table(shape[0], shape[1], r) for r in range(1, period + 1))
 
 
+@functools.lru_cache(maxsize=64)
+def _boltzmann(period: int, temperature: float, osc_bonus: float) -> np.ndarray:
+    return boltzmann_table(period, temperature, osc_bonus)
+
+
 @dataclass
 class PatternResult:
     board: np.ndarray
@@ -97,6 +102,7 @@ def grow_pattern(
     kinds0 = board_kinds(board)
     flat_mask = np.ascontiguousarray(mask, dtype=np.uint8).reshape(-1)
     squares = _squares(board.shape, max(int(period), 1))
+    tab = _boltzmann(max(int(period), 1), float(params.temperature), float(osc_bonus))
     min_fill, max_fill = params.min_fill, params.max_fill
     retries = params.num_retries
     tries = 0
@@ -106,7 +112,7 @@ def grow_pattern(
         status, _ = search(
             kinds.reshape(-1), flat_mask, seeds, int(period), float(params.max_iter),
             float(min_fill), float(params.temperature), float(osc_bonus), pen_lo, pen_hi,
-            squares[0], squares, rng,
+            squares[0], squares, tab, rng,
         )  # fmt: skip
         if status == SUCCESS:
             fill = float((kinds[new] != KIND_EMPTY).sum()) / area if area else 0.0

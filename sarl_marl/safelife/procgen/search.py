@@ -305,9 +305,96 @@ def _score_p2(alive, cnt, frozen, osc_ok, state, sq2, i, k, new1, dl, dc):
     return dv, do
 
 
+def boltzmann_table(period: int, temperature: float, osc_bonus: float) -> np.ndarray:
+    """``tab[dv + D, do + O] = exp(−(dv − b·do)/T)`` for every reachable (ΔV, ΔO).
+
+    With it a draw needs no ``exp`` per candidate: the weight of a candidate is
+    ``tab[dv, do] · exp(−(penalty − min penalty)/T)``, proportional to the exact
+    ``exp(−E/T)``. Empty (0×0) when an entry would overflow or for periods above 2.
+    """
+    if period > 2:
+        return np.zeros((0, 0))
+    side = (2 * period + 1) ** 2
+    dv = np.arange(-2 * side, 2 * side + 1)[:, None]
+    do = np.arange(-side, side + 1)[None, :]
+    expo = -(dv - osc_bonus * do) / temperature
+    if np.abs(expo).max() > 600:
+        return np.zeros((0, 0))
+    return np.exp(expo)
+
+
+@numba.njit(cache=True)
+def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, pen, ek, temperature, rng):
+    """Like :func:`_draw` from the precomputed factors; −1 if they cannot be used."""
+    p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
+    for k in range(4):
+        ek[k] = np.exp(-(pen[k] - p_min) / temperature)
+    total = 0.0
+    for j in range(n):
+        a = cand_dv[j] + dv_off
+        b = cand_do[j] + do_off
+        if a < 0 or a >= tab.shape[0] or b < 0 or b >= tab.shape[1]:
+            return -1
+        total += tab[a, b] * ek[cand_kind[j]]
+    if not (total > 0.0 and total < np.inf):
+        return -1
+    u = rng.random() * total
+    acc = 0.0
+    for j in range(n):
+        acc += tab[cand_dv[j] + dv_off, cand_do[j] + do_off] * ek[cand_kind[j]]
+        if u < acc:
+            return j
+    return n - 1
+
+
+@numba.njit(cache=True, inline="always")
+def _p1_shift(alive, cnt, frozen, vshift, j):
+    """Period 1: violation of cell ``j`` if its live count were one lower / higher."""
+    a0 = alive[0, j]
+    for s in range(2):
+        v = 0
+        if not frozen[j] and _rule(a0, cnt[0, j] + 2 * s - 1, 0, a0) != a0:
+            v = 1
+        vshift[s, j] = v
+
+
+@numba.njit(cache=True)
+def _p1_candidates(
+    alive, cnt, state, vshift, nb, i, k0, pen, n_cand, cand_cell, cand_kind, cand_e, cand_dv
+):
+    """Period 1: energies of cell ``i``'s three alternative kinds, O(1) each.
+
+    Kinds that flip aliveness change the live count of the 8 neighbours by the same
+    ``d``, so their violation change is one sum over the cached shifted violations;
+    only the centre differs per kind. Equals :func:`_score_p1` (tested).
+    """
+    a0 = alive[0, i]
+    s = 1 - a0  # index of d = +1 (a0 = 0) or d = -1 (a0 = 1)
+    nsum = 0
+    for m in range(9):
+        j = nb[i, m]
+        if j != i:
+            nsum += vshift[s, j] - (state[j] >> 1)
+    for k in range(4):
+        if k == k0:
+            continue
+        a_new = k & 1
+        d = a_new - a0
+        vc = 0
+        if not (k >> 1) & 1 and _rule(a_new, cnt[0, i] + d, 0, a_new) != a_new:
+            vc = 1
+        dv = vc - (state[i] >> 1) + (nsum if d != 0 else 0)
+        cand_cell[n_cand] = i
+        cand_kind[n_cand] = k
+        cand_e[n_cand] = dv + pen[k]
+        cand_dv[n_cand] = dv
+        n_cand += 1
+    return n_cand
+
+
 @numba.njit(cache=True)
 def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonus, pen_lo, pen_hi,
-           nb, squares, rng):  # fmt: skip
+           nb, squares, tab, rng):  # fmt: skip
     """Run the pattern search in place on flat ``kinds`` (H·W,) int8; returns
     (status, iterations).
 
@@ -315,8 +402,9 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     ``seeds`` flat cell indices (each used at most once as a focus); ``pen_lo`` /
     ``pen_hi`` the (0 %, 100 %) penalty pairs indexed by kind (entry 0 unused); ``nb``
     the 3×3 neighbour table and ``squares[r - 1]`` the radius-r square tables
-    (:func:`square_table`, r = 1..p); ``rng`` a ``numpy.random.Generator``. ``status`` is
-    SUCCESS or MAX_ITER.
+    (:func:`square_table`, r = 1..p); ``tab`` the Boltzmann factors of
+    :func:`boltzmann_table` (empty: compute ``exp`` per candidate); ``rng`` a
+    ``numpy.random.Generator``. ``status`` is SUCCESS or MAX_ITER.
     """
     n = kinds.shape[0]
     p = period
@@ -360,6 +448,16 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     cand_cell = np.empty(n_cand_max, np.int64)
     cand_kind = np.empty(n_cand_max, np.int64)
     cand_e = np.empty(n_cand_max)
+    cand_dv = np.zeros(n_cand_max, np.int64)
+    cand_do = np.zeros(n_cand_max, np.int64)
+    ek = np.empty(4)
+    use_tab = tab.shape[0] > 0
+    dv_off = (tab.shape[0] - 1) // 2
+    do_off = (tab.shape[1] - 1) // 2
+    vshift = np.zeros((2, n), np.int64)
+    if p == 1:
+        for i in range(n):
+            _p1_shift(alive, cnt, frozen, vshift, i)
     new1 = np.zeros(25, np.int64)
     dl = np.zeros(25, np.int64)
     dc = np.zeros(25, np.int64)
@@ -381,12 +479,14 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
             if not mask[i] & NEW:
                 continue
             k0 = kinds[i]
+            if p == 1:
+                n_cand = _p1_candidates(alive, cnt, state, vshift, nb, i, k0, pen, n_cand,
+                                        cand_cell, cand_kind, cand_e, cand_dv)  # fmt: skip
+                continue
             for k in range(4):
                 if k == k0:
                     continue
-                if p == 1:
-                    dv, do = _score_p1(alive, cnt, frozen, state, nb, i, k)
-                elif p == 2:
+                if p == 2:
                     dv, do = _score_p2(
                         alive, cnt, frozen, osc_ok, state, around, i, k, new1, dl, dc
                     )
@@ -398,10 +498,17 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
                 cand_cell[n_cand] = i
                 cand_kind[n_cand] = k
                 cand_e[n_cand] = dv - osc_bonus * do + pen[k]
+                cand_dv[n_cand] = dv
+                cand_do[n_cand] = do
                 n_cand += 1
         if n_cand == 0:
             continue
-        j = _draw(cand_e, n_cand, temperature, rng)
+        j = -1
+        if use_tab:
+            j = _draw_tab(cand_dv, cand_do, cand_kind, n_cand, tab, dv_off, do_off, pen, ek,
+                          temperature, rng)  # fmt: skip
+        if j < 0:
+            j = _draw(cand_e, n_cand, temperature, rng)
         i = cand_cell[j]
         n_kind[kinds[i]] -= 1
         kinds[i] = cand_kind[j]
@@ -412,6 +519,9 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         for m in range(n_aff):
             a = aff[m]
             state[a] = _cell_state(alive, cnt, frozen, osc_ok, a)
+            if p == 1:
+                _p1_shift(alive, cnt, frozen, vshift, a)
+
             if mask[a] & VIOL and state[a] >= 2:
                 n_bad = _set_add(bad, bad_pos, n_bad, a)
             else:
