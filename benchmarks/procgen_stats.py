@@ -10,6 +10,8 @@ same code on both sides). A mean passes when it is within 15 % of the reference'
 within 1 cell / point when counts are small.
 
     python benchmarks/procgen_stats.py [--n 200] [--configs prune-still,...] [--seed 1]
+
+A ``--configs`` entry ending in ``.yaml`` is a SafeLife-style file given to both sides.
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ logging.getLogger("safelife").addHandler(Count())
 logging.getLogger("safelife").setLevel(logging.DEBUG)
 logging.getLogger("safelife").propagate = False
 name, n, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-it = SafeLifeLevelIterator("random/" + name, seed=seed, num_workers=0)
+path = name if name.endswith((".yaml", ".json")) else "random/" + name
+it = SafeLifeLevelIterator(path, seed=seed, num_workers=0)
 rec = {k: [] for k in ("board", "goals", "agent_locs", "points_table", "min_performance",
                        "seconds", "failed_layers")}
 for _ in range(n):
