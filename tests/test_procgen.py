@@ -12,7 +12,8 @@ from sarl_marl.safelife import engine
 from sarl_marl.safelife.level import YAML_POINTS_TABLE, load_levels, save_level
 from sarl_marl.safelife.physics import advance_board
 from sarl_marl.safelife.procgen import CONFIG_NAMES, generate, load_config
-from sarl_marl.safelife.procgen import search as S
+from sarl_marl.safelife.procgen import kernel as K
+from sarl_marl.safelife.procgen import scoring as S
 from sarl_marl.safelife.procgen.fences import block_sum, build_fence, tree_lattice
 from sarl_marl.safelife.procgen.partition import partition
 
@@ -237,11 +238,11 @@ def test_tree_lattice_density():
 def _random_state(rng, p, h=12, w=12):
     kinds = rng.integers(0, 4, h * w).astype(np.int8)
     kinds[rng.random(h * w) < 0.5] = 0
-    sq = tuple(S.square_table(h, w, r) for r in range(1, p + 1))
+    sq = tuple(K.square_table(h, w, r) for r in range(1, p + 1))
     log = np.empty((1 + sum((2 * t + 1) ** 2 for t in range(1, p)), 2), np.int64)
-    frozen, alive, cnt = S._init_layers(kinds, p, sq[0], log)
+    frozen, alive, cnt = K._init_layers(kinds, p, sq[0], log)
     osc_ok = (rng.random(h * w) < 0.5).astype(np.uint8)
-    state = np.array([S._cell_state(alive, cnt, frozen, osc_ok, i) for i in range(h * w)])
+    state = np.array([K._cell_state(alive, cnt, frozen, osc_ok, i) for i in range(h * w)])
     return kinds, sq, log, frozen, alive, cnt, osc_ok, state
 
 

@@ -8,7 +8,8 @@
   generation stream :func:`generation_seed`.
 
 Modules: ``config`` (YAML schema, merge, random values), ``partition`` (regions),
-``search`` (numba pattern-search kernel), ``patterns`` (retries and acceptance),
+``kernel`` / ``scoring`` / ``search`` (numba pattern search: incremental layer state,
+candidate scores and draws, the loop), ``patterns`` (retries and acceptance),
 ``fences`` (fences, tree lattice, wrapped helpers), ``layers`` (region population),
 ``assemble`` (agents, exit, regions, buffer, goals, Level).
 """
