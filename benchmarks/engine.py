@@ -43,16 +43,24 @@ REF_CODE = textwrap.dedent(
     from safelife.safelife_env import SafeLifeEnv
     from safelife.safelife_game import SafeLifeGame
     path, steps, channels = sys.argv[1], int(sys.argv[2]), tuple(json.loads(sys.argv[3]))
-    data = np.load(path)["levels"]
-    boards = [np.ascontiguousarray(r["board"]) for r in data[:256]]
+    families = json.loads(sys.argv[4])
     speedups.set_bit_generator(np.random.default_rng(0).bit_generator)
-    n = 0
-    t = time.perf_counter()
-    while time.perf_counter() - t < 2.0:
-        for b in boards:
-            speedups.advance_board(b, 0.3)
-        n += len(boards)
-    board_rate = n / (time.perf_counter() - t)
+    board_rate = {}
+    for fam in families:
+        recs = np.load(fam)["levels"]
+        boards = [np.ascontiguousarray(r["board"]) for r in recs]
+        boards = (boards * 3)[:256]
+        best = 0.0
+        for _ in range(3):
+            n = 0
+            t = time.perf_counter()
+            while time.perf_counter() - t < 0.5:
+                for b in boards:
+                    speedups.advance_board(b, 0.3)
+                n += len(boards)
+            best = max(best, n / (time.perf_counter() - t))
+        board_rate[fam] = best
+    data = np.load(path)["levels"]
     class Levels:
         def __init__(self):
             self.k = 0
@@ -84,14 +92,18 @@ REF_CODE = textwrap.dedent(
 
 
 def bench_boards(levels, batch: int) -> float:
+    """Best of 3: the same B boards advanced again and again (as the reference is)."""
     boards = np.stack([lv.board for lv in (levels * 3)[:batch]])
     rngs = physics.RandomStreams([np.random.default_rng(i) for i in range(batch)])
     physics.advance(boards, 0.3, rngs)  # compile
-    n, t = 0, time.perf_counter()
-    while time.perf_counter() - t < 2.0:
-        boards = physics.advance(boards, 0.3, rngs)
-        n += batch
-    return n / (time.perf_counter() - t)
+    best = 0.0
+    for _ in range(3):
+        n, t = 0, time.perf_counter()
+        while time.perf_counter() - t < 0.5:
+            physics.advance(boards, 0.3, rngs)
+            n += batch
+        best = max(best, n / (time.perf_counter() - t))
+    return best
 
 
 def bench_steps(levels, batch: int, steps: int) -> float:
@@ -113,12 +125,13 @@ def bench_steps(levels, batch: int, steps: int) -> float:
     return n_iter * batch / (time.perf_counter() - t)
 
 
-def run_reference(path: Path, steps: int) -> dict | None:
+def run_reference(path: Path, steps: int, families: list[str]) -> dict | None:
     if not REF_PY.exists():
         print(f"reference not found at {REF_PY}: our figures only")
         return None
     res = subprocess.run(
-        [str(REF_PY), "-c", REF_CODE, str(path), str(steps), json.dumps(TRAINING_CHANNELS)],
+        [str(REF_PY), "-c", REF_CODE, str(path), str(steps), json.dumps(TRAINING_CHANNELS),
+         json.dumps(families)],
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -131,23 +144,27 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=256)
     args = ap.parse_args()
     path = Path(args.levels) / "prune-spawn.npz"
+    families = sorted(str(p) for p in Path(args.levels).glob("*.npz"))
     levels = load_levels(path)
-    ours = {
-        "board_updates_per_s": bench_boards(levels, args.batch),
-        f"agent_steps_per_s_B{args.batch}": bench_steps(levels, args.batch, 50 * args.batch),
-        "agent_steps_per_s_B1": bench_steps(levels, 1, args.steps),
-    }
-    ref = run_reference(path, args.steps)
-    print(f"level set: {path.name}; board 26x26; obs 25x25x{len(TRAINING_CHANNELS)}")
-    print(f"{'figure':34s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
-    rows = [
-        ("board updates/s", ours["board_updates_per_s"], "board_updates_per_s", 5),
-        (f"agent-steps/s, B={args.batch}", ours[f"agent_steps_per_s_B{args.batch}"], "env_steps_per_s", 20),
-        ("agent-steps/s, B=1", ours["agent_steps_per_s_B1"], "env_steps_per_s", 1),
-    ]  # fmt: skip
-    for name, val, key, target in rows:
-        rv = ref[key] if ref else float("nan")
-        print(f"{name:34s} {val:12.0f} {rv:12.0f} {val / rv:8.1f}x >= {target}x")
+    boards = {f: bench_boards(load_levels(f), args.batch) for f in families}
+    steps_b = bench_steps(levels, args.batch, 50 * args.batch)
+    steps_1 = bench_steps(levels, 1, args.steps)
+    ref = run_reference(path, args.steps, families)
+    nan = float("nan")
+    print(
+        f"board 26x26, B={args.batch}; env steps on {path.name}, obs 25x25x{len(TRAINING_CHANNELS)}"
+    )
+    print(f"{'figure':40s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
+    rows = [(f"board updates/s, {Path(f).stem}", v, ref["board_updates_per_s"][f] if ref else nan, 5)
+            for f, v in boards.items()]  # fmt: skip
+    mean_ratio = np.exp(np.mean([np.log(v / r) for _, v, r, _ in rows]))
+    rows += [
+        (f"agent-steps/s, B={args.batch}", steps_b, ref["env_steps_per_s"] if ref else nan, 20),
+        ("agent-steps/s, B=1", steps_1, ref["env_steps_per_s"] if ref else nan, 1),
+    ]
+    for name, val, rv, target in rows:
+        print(f"{name:40s} {val:12.0f} {rv:12.0f} {val / rv:8.1f}x >= {target}x")
+    print(f"board updates: geometric-mean ratio over the {len(boards)} families {mean_ratio:.1f}x")
 
 
 if __name__ == "__main__":
