@@ -10,8 +10,16 @@ candidates draw one double each from the board's generator in row-major order
 (``u < float32(p)``), exactly as ``physics.advance``. Bits not modelled here
 (pushable, pullable, orientation, bit 14) never influence physics or occupancy.
 
+Generations are computed in place, row by row, from per-row horizontal sums kept
+from the previous generation; only rows that changed get their sums rebuilt, and a
+row whose three-row neighbourhood did not change and that had no spawn candidates is
+skipped outright (its content cannot change and it draws nothing). The ORs of the
+preserving / inhibiting / spawning planes are rebuilt only when such a cell changes.
+
 Occupancy counts (cells alive without agent / exit / frozen, per colour) are kept in
-bit-sliced counters: counter bit k of colour c for row y is one word.
+bit-sliced counters: counter bit k of colour c for row y is one word. Counting is
+lazy: a row adds its content once, weighted by the number of counted generations it
+held it, when it changes or at the end.
 
 Deterministic boards (no spawning bit, or a zero threshold) end in a cycle; Brent's
 algorithm finds it by comparing the full plane state, after which the remaining steps
@@ -90,78 +98,13 @@ def _ge2(s, y0, y1, y2, lo, hi):
     return s[hi, y0] | s[hi, y1] | s[hi, y2] | (a & b) | (a & d) | (b & d)
 
 
-@numba.njit(cache=True, nogil=True)
-def _aggregates(pl, w, mask, s):
-    """Row-wise horizontal sums / ORs: s[0..9] = (lo, hi) sums of alive, alive&(dest|exit),
-    alive&r, alive&g, alive&b; s[10..15] = ORs of pres, inh, spawn, spawn&r/g/b."""
-    for y in range(pl.shape[1]):
-        a = pl[_A, y]
-        srcs = (a, a & (pl[_DE, y] | pl[_EX, y]), a & pl[_R, y], a & pl[_G, y], a & pl[_B, y])
-        for i in range(5):
-            s[2 * i, y], s[2 * i + 1, y] = _hsum(srcs[i], w, mask)
-        sp = pl[_SP, y]
-        ors = (pl[_PR, y], pl[_IN, y], sp, sp & pl[_R, y], sp & pl[_G, y], sp & pl[_B, y])
-        for i in range(6):
-            s[10 + i, y] = _hor(ors[i], w, mask)
-
-
-@numba.njit(cache=True, nogil=True)
-def _step(pl, out, s, w, mask, thr, rng):
-    """One generation from planes ``pl`` into ``out`` (``s`` = scratch)."""
-    h = pl.shape[1]
-    _aggregates(pl, w, mask, s)
-    for y in range(h):
-        y0 = y - 1 if y > 0 else h - 1
-        y2 = y + 1 if y < h - 1 else 0
-        a0, a1, b0, b1, d0, d1 = s[0, y0], s[1, y0], s[0, y], s[1, y], s[0, y2], s[1, y2]
-        t0 = a0 ^ b0
-        k = a0 & b0
-        t1 = a1 ^ b1 ^ k
-        t2 = (a1 & b1) | (k & (a1 ^ b1))
-        u0 = t0 ^ d0
-        k = t0 & d0
-        u1 = t1 ^ d1 ^ k
-        k = (t1 & d1) | (k & (t1 ^ d1))
-        u2 = t2 ^ k
-        u3 = t2 & k
-        n3 = u0 & u1 & ~u2 & ~u3
-        n34 = (n3 | (~u0 & ~u1 & u2)) & ~u3
-        pres = s[10, y0] | s[10, y] | s[10, y2]
-        inh = s[11, y0] | s[11, y] | s[11, y2]
-        spn = s[12, y0] | s[12, y] | s[12, y2]
-        alive, froz = pl[_A, y], pl[_FR, y]
-        die = alive & ~froz & ~pres & ~n34
-        free = ~alive & ~froz & ~inh & mask
-        birth = free & n3
-        cand = free & ~n3 & spn
-        spawn = np.uint64(0)
-        if thr > 0.0:
-            while cand:
-                low = cand & (~cand + np.uint64(1))
-                cand ^= low
-                if rng.random() < thr:
-                    spawn |= low
-        born = birth | spawn
-        keep = ~(die | born)
-        for p in range(out.shape[0]):
-            out[p, y] = pl[p, y] & keep
-        out[_A, y] |= born
-        out[_DE, y] |= (birth & _ge2(s, y0, y, y2, 2, 3)) | spawn
-        for i in range(3):
-            col = (
-                _ge2(s, y0, y, y2, 4 + 2 * i, 5 + 2 * i)
-                | s[13 + i, y0]
-                | s[13 + i, y]
-                | s[13 + i, y2]
-            )
-            out[_R + i, y] |= born & col
-
-
 @numba.njit(inline="always")
 def _add(ctr, col, y, m, weight):
+    """Add ``weight`` to the bit-sliced counters of colour ``col``, row ``y``, at ``m``."""
     kmax = ctr.shape[1]
-    for j in range(kmax):
-        if (weight >> j) & 1:
+    j = 0
+    while weight and j < kmax:
+        if weight & 1:
             carry = m
             k = j
             while carry and k < kmax:
@@ -169,19 +112,168 @@ def _add(ctr, col, y, m, weight):
                 ctr[col, k, y] ^= carry
                 carry = t
                 k += 1
+        weight >>= 1
+        j += 1
 
 
 @numba.njit(cache=True, nogil=True)
-def _count(pl, ctr, weight):
-    for y in range(pl.shape[1]):
-        cnt = pl[_A, y] & ~(pl[_AG, y] | pl[_EX, y] | pl[_FR, y])
-        if not cnt:
+def _row_sums(pl, hs, y, w, mask):
+    """hs[0..9, y] = (lo, hi) horizontal 3-sums of alive, alive&(dest|exit), alive&r/g/b."""
+    a = pl[_A, y]
+    hs[0, y], hs[1, y] = _hsum(a, w, mask)
+    hs[2, y], hs[3, y] = _hsum(a & (pl[_DE, y] | pl[_EX, y]), w, mask)
+    hs[4, y], hs[5, y] = _hsum(a & pl[_R, y], w, mask)
+    hs[6, y], hs[7, y] = _hsum(a & pl[_G, y], w, mask)
+    hs[8, y], hs[9, y] = _hsum(a & pl[_B, y], w, mask)
+
+
+@numba.njit(cache=True, nogil=True)
+def _static_ors(pl, st, tmp, w, mask):
+    """st[0..5, y] = 3x3-block ORs of preserving, inhibiting, spawning, spawning&r/g/b."""
+    h = pl.shape[1]
+    for y in range(h):
+        sp = pl[_SP, y]
+        tmp[0, y] = _hor(pl[_PR, y], w, mask)
+        tmp[1, y] = _hor(pl[_IN, y], w, mask)
+        tmp[2, y] = _hor(sp, w, mask)
+        tmp[3, y] = _hor(sp & pl[_R, y], w, mask)
+        tmp[4, y] = _hor(sp & pl[_G, y], w, mask)
+        tmp[5, y] = _hor(sp & pl[_B, y], w, mask)
+    for y in range(h):
+        y0 = y - 1 if y > 0 else h - 1
+        y2 = y + 1 if y < h - 1 else 0
+        for i in range(6):
+            st[i, y] = tmp[i, y0] | tmp[i, y] | tmp[i, y2]
+
+
+@numba.njit(inline="always")
+def _neighbour_counts(hs, y0, y, y2):
+    """Masks of cells whose 3x3 block holds exactly 3, and 3 or 4, alive cells."""
+    a0, a1, b0, b1, d0, d1 = hs[0, y0], hs[1, y0], hs[0, y], hs[1, y], hs[0, y2], hs[1, y2]
+    t0 = a0 ^ b0
+    k = a0 & b0
+    t1 = a1 ^ b1 ^ k
+    t2 = (a1 & b1) | (k & (a1 ^ b1))
+    u0 = t0 ^ d0
+    k = t0 & d0
+    u1 = t1 ^ d1 ^ k
+    k = (t1 & d1) | (k & (t1 ^ d1))
+    u2 = t2 ^ k
+    u3 = t2 & k
+    n3 = u0 & u1 & ~u2 & ~u3
+    return n3, (n3 | (~u0 & ~u1 & u2)) & ~u3
+
+
+@numba.njit(inline="always")
+def _draw(cand, thr, rng):
+    """One double per candidate, low bit (column) first: the cells that spawn."""
+    spawn = np.uint64(0)
+    while cand:
+        low = cand & (~cand + np.uint64(1))
+        cand ^= low
+        if rng.random() < thr:
+            spawn |= low
+    return spawn
+
+
+@numba.njit(inline="always")
+def _write_born(pl, hs, st, y0, y, y2, born, spawn, birth):
+    pl[_A, y] |= born
+    pl[_DE, y] |= (birth & _ge2(hs, y0, y, y2, 2, 3)) | spawn
+    for i in range(3):
+        col = _ge2(hs, y0, y, y2, 4 + 2 * i, 5 + 2 * i) | st[3 + i, y]
+        pl[_R + i, y] |= born & col
+
+
+@numba.njit(inline="always")
+def _count_row(pl, ctr, y, weight):
+    """Add row ``y``'s countable cells (alive, no agent / exit / frozen) ``weight`` times."""
+    left = pl[_A, y] & ~(pl[_AG, y] | pl[_EX, y] | pl[_FR, y])
+    if weight == 0:
+        return
+    r, g, b = pl[_R, y], pl[_G, y], pl[_B, y]
+    while left:  # one pass per colour present in the row
+        low = left & (~left + np.uint64(1))
+        m = left
+        col = 0
+        if r & low:
+            m &= r
+            col |= 1
+        else:
+            m &= ~r
+        if g & low:
+            m &= g
+            col |= 2
+        else:
+            m &= ~g
+        if b & low:
+            m &= b
+            col |= 4
+        else:
+            m &= ~b
+        _add(ctr, col, y, m, weight)
+        left &= ~m
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(pl, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng):
+    """One generation of planes ``pl``, in place (spec §2.1).
+
+    ``hs`` / ``st`` hold the pre-generation row sums and static ORs, so rows can be
+    rewritten as the sweep goes. A row whose 3-row neighbourhood did not change in
+    the last generation (``chg``) and that had no spawn candidates (``cnd``) keeps its
+    content and draws nothing. Before a row changes, its pending count weight
+    ``pend[y]`` is added to ``ctr``. Updates ``chg`` / ``cnd``; returns True if a
+    preserving / inhibiting / spawning cell changed (static ORs must be rebuilt).
+    """
+    h = pl.shape[1]
+    moved = False
+    first_chg = chg[0]
+    prev = chg[h - 1]
+    for y in range(h):
+        y0 = y - 1 if y > 0 else h - 1
+        y2 = y + 1 if y < h - 1 else 0
+        here = chg[y]
+        below = chg[y2] if y2 != 0 else first_chg
+        if not (prev or here or below or cnd[y]):
+            prev = here
             continue
-        r, g, b = pl[_R, y], pl[_G, y], pl[_B, y]
-        for col in range(8):
-            m = cnt & (r if col & 1 else ~r) & (g if col & 2 else ~g) & (b if col & 4 else ~b)
-            if m:
-                _add(ctr, col, y, m, weight)
+        prev = here
+        n3, n34 = _neighbour_counts(hs, y0, y, y2)
+        alive, froz = pl[_A, y], pl[_FR, y]
+        die = alive & ~froz & ~st[0, y] & ~n34
+        free = ~alive & ~froz & ~st[1, y] & mask
+        birth = free & n3
+        cand = free & ~n3 & st[2, y]
+        cnd[y] = cand != 0
+        spawn = np.uint64(0)
+        if cand and thr > 0.0:
+            spawn = _draw(cand, thr, rng)
+        born = birth | spawn
+        ch = die | born
+        chg[y] = ch != 0
+        if not ch:
+            continue
+        _count_row(pl, ctr, y, pend[y])
+        pend[y] = 0
+        if ch & (pl[_PR, y] | pl[_IN, y] | pl[_SP, y]):
+            moved = True
+        keep = ~ch
+        for p in range(pl.shape[0]):
+            pl[p, y] &= keep
+        if born:
+            _write_born(pl, hs, st, y0, y, y2, born, spawn, birth)
+    return moved
+
+
+@numba.njit(cache=True, nogil=True)
+def _refresh(pl, hs, st, tmp, chg, moved, w, mask):
+    """Rebuild the row sums of the rows that changed (and the static ORs if needed)."""
+    for y in range(pl.shape[1]):
+        if chg[y]:
+            _row_sums(pl, hs, y, w, mask)
+    if moved:
+        _static_ors(pl, st, tmp, w, mask)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -195,13 +287,26 @@ def _equal(p, q):
 
 @numba.njit(cache=True, nogil=True)
 def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
-    """Advance planes ``pl`` ``skip`` generations, then count ``n``: counters (8, kbits, H)."""
+    """Advance planes ``pl`` ``skip`` generations, then count ``n``: counters (8, kbits, H).
+
+    Counting is lazy: each row accumulates the weight of the counted generations it
+    held its content for (``pend``) and adds it once, when the row changes or at the
+    end.
+    """
     h = pl.shape[1]
     mask = (np.uint64(1) << np.uint64(w)) - np.uint64(1)
     ctr = np.zeros((8, kbits, h), dtype=np.uint64)
-    s = np.zeros((16, h), dtype=np.uint64)
-    cur, nxt = pl.copy(), np.empty_like(pl)
-    saved = pl.copy()
+    hs = np.zeros((10, h), dtype=np.uint64)
+    st = np.zeros((6, h), dtype=np.uint64)
+    tmp = np.zeros((6, h), dtype=np.uint64)
+    chg = np.ones(h, dtype=np.bool_)
+    cnd = np.zeros(h, dtype=np.bool_)
+    pend = np.zeros(h, dtype=np.int64)
+    cur = pl.copy()
+    for y in range(h):
+        _row_sums(cur, hs, y, w, mask)
+    _static_ors(cur, st, tmp, w, mask)
+    saved = cur.copy()
     power, lam, period = 1, 0, 0
     k, end = 0, skip + n
     while k < end:
@@ -213,17 +318,18 @@ def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
             q = (end - k) // period
             r = (end - k) % period
             for i in range(1, period + 1):
-                _step(cur, nxt, s, w, mask, thr, rng)
-                cur, nxt = nxt, cur
+                moved = _sweep(cur, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng)
+                _refresh(cur, hs, st, tmp, chg, moved, w, mask)
                 wt = q + (1 if i <= r else 0)
-                if wt > 0:
-                    _count(cur, ctr, wt)
+                for y in range(h):
+                    pend[y] += wt
             break
-        _step(cur, nxt, s, w, mask, thr, rng)
-        cur, nxt = nxt, cur
+        moved = _sweep(cur, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng)
+        _refresh(cur, hs, st, tmp, chg, moved, w, mask)
         k += 1
         if k > skip:
-            _count(cur, ctr, 1)
+            for y in range(h):
+                pend[y] += 1
         if deterministic and period == 0:
             lam += 1
             if _equal(cur, saved):
@@ -232,6 +338,8 @@ def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
                 saved[:] = cur
                 power *= 2
                 lam = 0
+    for y in range(h):
+        _count_row(cur, ctr, y, pend[y])
     return ctr, cur
 
 
