@@ -19,16 +19,19 @@ POT's ``ot.emd`` solves exactly with its C++ network simplex in float64 (maintai
 already a dependency, handles the ~10–700 bins that occur here in micro- to
 milliseconds). A hand-written exact solver would be more code to get right and no
 faster at these sizes; a generic LP solver (scipy HiGHS) is an order of magnitude
-slower. SafeLife's pinned pyemd 0.5.1 quantised masses to integers (~1e-6 relative
+slower. For speed the solver is POT's ``emd_c`` itself (the ``ot.emd`` wrapper's checks
+and plan post-processing cost as much as small solves), problems with a single
+source or sink are solved directly, and cost matrices are cut from one cached
+all-pairs table per board shape. SafeLife's pinned pyemd 0.5.1 quantised masses to integers (~1e-6 relative
 error); this module gives the exact float64 value.
 """
 
 from __future__ import annotations
 
-import warnings
+from functools import lru_cache
 
 import numpy as np
-import ot
+from ot.lp.emd_wrap import check_result, emd_c
 
 WRAPS = ("asymmetric", "symmetric", "none")
 
@@ -103,24 +106,49 @@ def emd_hat(
 def transport_cost(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
     """Minimum cost of moving ``min(Σa, Σb)`` mass from ``a`` (n,) to ``b`` (m,).
 
-    Each source ships at most ``a_i``, each sink receives at most ``b_j``. Solved
-    exactly as a balanced problem with a zero-cost dummy node for the excess.
+    Each source ships at most ``a_i``, each sink receives at most ``b_j``. One source
+    or one sink is solved directly (fill the cheapest bins first); otherwise the
+    problem is made balanced with a zero-cost dummy node for the excess and solved
+    exactly by POT's network simplex (``emd_c``, called without the ``ot.emd``
+    wrapper's checks and plan post-processing).
     """
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    cost = np.asarray(cost, dtype=np.float64)
+    n, m = cost.shape
+    if n == 1 or m == 1:
+        return _greedy(a, b, cost)
     sa, sb = a.sum(), b.sum()
     if sa > sb:
+        full = np.zeros((n, m + 1))
+        full[:, :m] = cost
         b = np.append(b, sa - sb)
-        cost = np.hstack([cost, np.zeros((cost.shape[0], 1))])
     elif sb > sa:
+        full = np.zeros((n + 1, m))
+        full[:n] = cost
         a = np.append(a, sb - sa)
-        cost = np.vstack([cost, np.zeros((1, cost.shape[1]))])
-    # ot.emd wants exactly equal sums; rescale the (already equal up to rounding) sink.
+    else:
+        full = np.ascontiguousarray(cost)
+    # the solver wants exactly equal sums; rescale the (already equal up to rounding) sink.
     b = b * (a.sum() / b.sum())
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        plan, log = ot.emd(a, b, np.ascontiguousarray(cost), numItermax=10_000_000, log=True)
-    if log.get("warning"):
-        raise RuntimeError(f"ot.emd did not converge: {log['warning']}")
-    return float(np.sum(plan * cost))
+    _, value, _, _, code = emd_c(a, b, full, 10_000_000, 1, None, None)
+    if code != 1:
+        raise RuntimeError(f"network simplex did not reach the optimum: {check_result(code)}")
+    return float(value)
+
+
+def _greedy(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
+    """Exact transport when one side has a single bin: serve the cheapest bins first."""
+    single, many, c = (a[0], b, cost[0]) if a.shape[0] == 1 else (b[0], a, cost[:, 0])
+    order = np.argsort(c, kind="stable")
+    left, total = float(single), 0.0
+    for k in order:
+        if left <= 0.0:
+            break
+        moved = min(left, float(many[k]))
+        total += moved * float(c[k])
+        left -= moved
+    return total
 
 
 def earth_mover_distance(
@@ -148,6 +176,23 @@ def earth_mover_distance(
     src, dst = np.flatnonzero(pr > 0), np.flatnonzero(qr > 0)
     if src.size == 0 or dst.size == 0:
         return float(extra)
-    coords = np.stack(np.unravel_index(idx, a.shape), axis=1)
-    cost = ground_distance(coords[src], coords[dst], a.shape, wrap, tanh_scale)
+    if a.size <= _TABLE_CELLS:
+        table = _cell_table(a.shape, wrap, float(tanh_scale))
+        cost = table[np.ix_(idx[src], idx[dst])]
+    else:
+        coords = np.stack(np.unravel_index(idx, a.shape), axis=1)
+        cost = ground_distance(coords[src], coords[dst], a.shape, wrap, tanh_scale)
     return transport_cost(pr[src], qr[dst], cost) + float(extra)
+
+
+_TABLE_CELLS = 1024  # boards up to 32x32 use a cached all-pairs table (8 MiB at most)
+
+
+@lru_cache(maxsize=8)
+def _cell_table(shape: tuple[int, int], wrap: str, tanh_scale: float) -> np.ndarray:
+    """All-pairs ground distances between the cells of a board (row-major), read-only."""
+    ys, xs = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
+    table = ground_distance(np.stack([ys, xs], axis=1), np.stack([ys, xs], axis=1), shape, wrap,
+                            tanh_scale)  # fmt: skip
+    table.flags.writeable = False
+    return table
