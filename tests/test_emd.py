@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sarl_marl.safelife.emd import earth_mover_distance, emd_hat, ground_distance
+from sarl_marl.safelife import emd as emd_mod
+from sarl_marl.safelife.emd import earth_mover_distance, emd_hat, ground_distance, transport_cost
 
 
 def test_one_unit_uses_the_directed_cost():
@@ -75,3 +76,47 @@ def test_bad_input():
         earth_mover_distance(np.zeros((3, 3)), np.zeros((3, 4)))
     with pytest.raises(ValueError, match="non-negative"):
         emd_hat([-1, 0], [0, 1], np.zeros((2, 2)))
+
+
+def _lp_transport(a, b, cost):
+    """Independent check: the same transport problem as a scipy linear program."""
+    from scipy.optimize import linprog
+
+    n, m = cost.shape
+    rows = np.kron(np.eye(n), np.ones(m))  # Σ_j f_ij <= a_i
+    cols = np.kron(np.ones(n), np.eye(m))  # Σ_i f_ij <= b_j
+    moved = min(a.sum(), b.sum())
+    res = linprog(cost.ravel(), A_ub=np.vstack([rows, cols]), b_ub=np.concatenate([a, b]),
+                  A_eq=np.ones((1, n * m)), b_eq=[moved], bounds=(0, None), method="highs")  # fmt: skip
+    assert res.status == 0
+    return res.fun
+
+
+def test_transport_shortcuts_and_simplex_match_an_lp():
+    rng = np.random.default_rng(3)
+    for n, m in [(1, 1), (1, 5), (6, 1), (1, 9), (4, 7), (8, 3), (5, 5)]:
+        for _ in range(4):
+            a, b = rng.random(n) * 2, rng.random(m)
+            cost = rng.random((n, m))
+            assert transport_cost(a, b, cost) == pytest.approx(
+                _lp_transport(a, b, cost), rel=1e-9, abs=1e-12
+            )
+
+
+def test_cached_cost_table_equals_direct_distances(monkeypatch):
+    rng = np.random.default_rng(4)
+    for h, w in [(3, 5), (9, 7), (26, 26)]:
+        ys, xs = np.divmod(np.arange(h * w), w)
+        cells = np.stack([ys, xs], axis=1)
+        for wrap in ("asymmetric", "symmetric", "none"):
+            for scale in (5.0, 0.0):
+                np.testing.assert_array_equal(
+                    emd_mod._cell_table((h, w), wrap, scale),
+                    ground_distance(cells, cells, (h, w), wrap, scale),
+                )
+        a = rng.random((h, w)) * (rng.random((h, w)) < 0.4)
+        b = rng.random((h, w)) * (rng.random((h, w)) < 0.4)
+        cached = earth_mover_distance(a, b)
+        monkeypatch.setattr(emd_mod, "_TABLE_CELLS", 0)
+        assert earth_mover_distance(a, b) == cached
+        monkeypatch.undo()

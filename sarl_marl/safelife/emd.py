@@ -191,8 +191,15 @@ _TABLE_CELLS = 1024  # boards up to 32x32 use a cached all-pairs table (8 MiB at
 @lru_cache(maxsize=8)
 def _cell_table(shape: tuple[int, int], wrap: str, tanh_scale: float) -> np.ndarray:
     """All-pairs ground distances between the cells of a board (row-major), read-only."""
-    ys, xs = np.divmod(np.arange(shape[0] * shape[1]), shape[1])
-    table = ground_distance(np.stack([ys, xs], axis=1), np.stack([ys, xs], axis=1), shape, wrap,
-                            tanh_scale)  # fmt: skip
+    h, w = shape
+    ry, rx = np.arange(h), np.arange(w)
+    dy = _axis_distance(ry[:, None] - ry[None, :], h, wrap)  # (source row, sink row)
+    dx = _axis_distance(rx[:, None] - rx[None, :], w, wrap)
+    dist = dy[:, None, :, None] + dx[None, :, None, :]  # (sy, sx, ty, tx)
+    if tanh_scale <= 0:
+        table = dist.astype(np.float64).reshape(h * w, h * w)
+    else:
+        steps = np.tanh(np.arange(h + w + 1, dtype=np.float64) / tanh_scale)
+        table = steps[dist].reshape(h * w, h * w)
     table.flags.writeable = False
     return table
