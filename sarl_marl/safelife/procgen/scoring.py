@@ -15,7 +15,7 @@ import numpy as np
 from .kernel import _affected, _rule, _score, _set_cell, _undo
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, out):
     """Absolute penalty of each kind for this iteration (empty: fill-dependent)."""
     t = n_fill / fill_target if fill_target > 0 else np.inf
@@ -29,7 +29,7 @@ def _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, out):
         out[k] = pen_lo[k] + (pen_hi[k] - pen_lo[k]) * n_kind[k] / (n_fill + 1.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _draw(energy, n, temperature, rng):
     """Index drawn with probability ∝ exp(−E/T) (shifted by the minimum for stability)."""
     e_min = energy[0]
@@ -155,7 +155,7 @@ def boltzmann_table(period: int, temperature: float, osc_bonus: float) -> np.nda
     return np.exp(expo)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, pen, ek, temperature, rng):
     """Like :func:`_draw` from the precomputed factors; −1 if they cannot be used."""
     p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
@@ -190,7 +190,7 @@ def _p1_shift(alive, cnt, frozen, vshift, j):
         vshift[s, j] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _p1_candidates(
     alive, cnt, state, vshift, nb, i, k0, pen, n_cand, cand_cell, cand_kind, cand_e, cand_dv
 ):
@@ -222,3 +222,105 @@ def _p1_candidates(
         cand_dv[n_cand] = dv
         n_cand += 1
     return n_cand
+
+
+@numba.njit(cache=True, inline="always")
+def _p2_state(a0, fz, l1, cnt1, osc_ok):
+    """Period-2 cell state (violations × 2 + oscillates) from its layer values."""
+    if fz:
+        return 0
+    osc = 1 if l1 != a0 else 0
+    v = 1 if _rule(l1, cnt1, 0, a0) != a0 else 0
+    if osc and not osc_ok:
+        v += 1
+    return 2 * v + osc
+
+
+@numba.njit(cache=True, inline="always")
+def _score_p2_cell(alive, cnt, frozen, osc_ok, state, sq2, i, out_dv, out_do, new1, dl, dcb):
+    """Period 2: (ΔV, ΔO) of all three alternative kinds of cell ``i`` in one pass.
+
+    Writes ``out_dv[i, k]`` / ``out_do[i, k]`` for every kind ``k`` but the current one. The
+    two kinds that flip aliveness change the neighbours' layer 1 identically: their
+    changes ``dl`` and the induced count changes ``dcb`` on the 5×5 patch are computed
+    once, the outer ring of the patch (which the centre cannot reach) is scored once,
+    and only the inner 3×3 is rescored per kind. The kind that keeps aliveness touches
+    only the inner 3×3. Equals :func:`_score_p2` per kind (tested).
+    """
+    a0c, f0c = alive[0, i], frozen[i]
+    a1c, c0c, c1c = alive[1, i], cnt[0, i], cnt[1, i]
+    # --- the kind that keeps aliveness (frozen flag flipped): only the centre's layer 1
+    f = 1 - f0c
+    l1c = _rule(a0c, c0c, f, a0c)
+    dcen = l1c - a1c
+    dv = 0
+    do = 0
+    s1 = _p2_state(a0c, f, l1c, c1c + dcen, osc_ok[i])
+    dv += (s1 >> 1) - (state[i] >> 1)
+    do += (s1 & 1) - (state[i] & 1)
+    if dcen != 0:
+        for r in range(1, 4):
+            for s in range(1, 4):
+                q = 5 * r + s
+                if q == 12:
+                    continue
+                j = sq2[i, q]
+                s1 = _p2_state(alive[0, j], frozen[j], alive[1, j], cnt[1, j] + dcen, osc_ok[j])
+                dv += (s1 >> 1) - (state[j] >> 1)
+                do += (s1 & 1) - (state[j] & 1)
+    k = a0c | (f << 1)
+    out_dv[i, k] = dv
+    out_do[i, k] = do
+    # --- the two kinds that flip aliveness: shared neighbour changes
+    a_new = 1 - a0c
+    d = a_new - a0c
+    for q in range(25):
+        dcb[q] = 0
+        dl[q] = 0
+    for r in range(1, 4):
+        for s in range(1, 4):
+            q = 5 * r + s
+            if q == 12:
+                continue
+            j = sq2[i, q]
+            a0 = alive[0, j]
+            l1 = _rule(a0, cnt[0, j] + d, frozen[j], a0)
+            new1[q] = l1
+            delta = l1 - alive[1, j]
+            dl[q] = delta
+            if delta != 0:
+                for u in range(-1, 2):
+                    for v in range(-1, 2):
+                        dcb[q + 5 * u + v] += delta
+    ring_dv = 0
+    ring_do = 0
+    for q in range(25):
+        r, s = q // 5, q % 5
+        if (1 <= r <= 3 and 1 <= s <= 3) or dcb[q] == 0:
+            continue
+        j = sq2[i, q]
+        s1 = _p2_state(alive[0, j], frozen[j], alive[1, j], cnt[1, j] + dcb[q], osc_ok[j])
+        ring_dv += (s1 >> 1) - (state[j] >> 1)
+        ring_do += (s1 & 1) - (state[j] & 1)
+    for f in range(2):
+        l1c = a_new if f else _rule(a_new, c0c + d, 0, a_new)
+        dcen = l1c - a1c
+        s1 = _p2_state(a_new, f, l1c, c1c + dcb[12] + dcen, osc_ok[i])
+        dv = ring_dv + (s1 >> 1) - (state[i] >> 1)
+        do = ring_do + (s1 & 1) - (state[i] & 1)
+        for r in range(1, 4):
+            for s in range(1, 4):
+                q = 5 * r + s
+                if q == 12:
+                    continue
+                dc = dcb[q] + dcen
+                if dl[q] == 0 and dc == 0:
+                    continue
+                j = sq2[i, q]
+                l1 = new1[q] if dl[q] != 0 else alive[1, j]
+                s1 = _p2_state(alive[0, j], frozen[j], l1, cnt[1, j] + dc, osc_ok[j])
+                dv += (s1 >> 1) - (state[j] >> 1)
+                do += (s1 & 1) - (state[j] & 1)
+        k = a_new | (f << 1)
+        out_dv[i, k] = dv
+        out_do[i, k] = do

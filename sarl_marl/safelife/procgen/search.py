@@ -32,11 +32,29 @@ from .scoring import (
     _p1_shift,
     _penalties,
     _score_generic,
-    _score_p2,
+    _score_p2_cell,
     boltzmann_table,
 )  # fmt: skip
 
 __all__ = ["MAX_ITER", "NEW", "OSC", "SUCCESS", "VIOL", "boltzmann_table", "search", "square_table"]
+
+
+@numba.njit(cache=True, inline="always")
+def _invalidate_p2(valid, sq2, sq3, i, log, n_log):
+    """Period 2: drop the cached scores a change at ``i`` (undo log ``log``) can alter.
+
+    A score of cell ``x`` reads layer 0 and the layer-0 counts within radius 2 of ``x``
+    and layer 1 and its counts within radius 2: so a layer-0 change at ``i`` reaches the
+    cells within radius 2 of it, a layer-1 change (which moves the counts of its 3×3)
+    those within radius 3.
+    """
+    for m in range(sq2.shape[1]):
+        valid[sq2[i, m]] = 0
+    for k in range(n_log):
+        if log[k, 0] == 1:
+            c = log[k, 1]
+            for m in range(sq3.shape[1]):
+                valid[sq3[c, m]] = 0
 
 
 @numba.njit(cache=True)
@@ -105,6 +123,10 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     if p == 1:
         for i in range(n):
             _p1_shift(alive, cnt, frozen, vshift, i)
+    # period 2: cached (ΔV, ΔO) per cell and kind, valid while nothing they read changed
+    cache_dv = np.zeros((n, 4), np.int64)
+    cache_do = np.zeros((n, 4), np.int64)
+    valid = np.zeros(n, np.uint8)
     new1 = np.zeros(25, np.int64)
     dl = np.zeros(25, np.int64)
     dc = np.zeros(25, np.int64)
@@ -130,13 +152,15 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
                 n_cand = _p1_candidates(alive, cnt, state, vshift, nb, i, k0, pen, n_cand,
                                         cand_cell, cand_kind, cand_e, cand_dv)  # fmt: skip
                 continue
+            if p == 2 and not valid[i]:
+                _score_p2_cell(alive, cnt, frozen, osc_ok, state, around, i, cache_dv, cache_do,
+                               new1, dl, dc)  # fmt: skip
+                valid[i] = 1
             for k in range(4):
                 if k == k0:
                     continue
                 if p == 2:
-                    dv, do = _score_p2(
-                        alive, cnt, frozen, osc_ok, state, around, i, k, new1, dl, dc
-                    )
+                    dv, do = cache_dv[i, k], cache_do[i, k]
                 else:
                     cur += 1
                     dv, do = _score_generic(
@@ -163,6 +187,8 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         n_log = _set_cell(alive, cnt, frozen, nb, squares, i, cand_kind[j], log)
         cur += 1
         n_aff = _affected(i, log, n_log, p, nb, stamp, cur, aff)
+        if p == 2:
+            _invalidate_p2(valid, around, squares[p], i, log, n_log)
         for m in range(n_aff):
             a = aff[m]
             state[a] = _cell_state(alive, cnt, frozen, osc_ok, a)
