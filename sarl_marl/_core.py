@@ -11,62 +11,18 @@ truncated, episode metrics and (optionally) same-step autoreset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import fields, replace
 
 import numpy as np
 
+from . import _episodes
 from . import _rewards_glue as rg
+from ._episodes import Episode, Shaping
 from ._levels import LevelStream, dealt, parse_levels
 from .safelife import engine, serial
 from .safelife.observe import TRAINING_CHANNELS, check_view, observe
 
-try:
-    from .safelife import side_effects as _se
-except ImportError:  # pragma: no cover - depends on what has landed
-    _se = None
-
 NUM_ACTIONS = 9
-
-
-@dataclass(frozen=True)
-class Shaping:
-    """SafeLife's training shaping of the ``task`` reward (levels/training spec §4.3)."""
-
-    movement_penalty: float = 0.0  #: −this when standing where it stood ``period`` steps ago
-    movement_period: int = 4
-    exit_bonus: float = 0.0  #: on an exit before the limit: + this × raw episode reward
-    min_performance_fraction: float = 1.0  #: scales each level's min_performance at reset
-    impact_penalty: float = 0.0  #: coefficient of SafeLife's impact penalty (§6.6)
-    impact_baseline: str = "starting-state"
-    impact_schedulable: bool = False  #: track impact even at coefficient 0 (for schedules)
-
-    def __post_init__(self) -> None:
-        for name in ("movement_penalty", "exit_bonus", "impact_penalty"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
-        if int(self.movement_period) < 1:
-            raise ValueError(f"movement_period must be >= 1, got {self.movement_period}")
-        if not 0.0 <= self.min_performance_fraction <= 1.0:
-            raise ValueError(
-                f"min_performance_fraction must be in [0, 1], got {self.min_performance_fraction}"
-            )
-        if self.impact_baseline not in rg.BASELINES:
-            raise ValueError(f"impact_baseline must be one of {rg.BASELINES}")
-
-
-@dataclass
-class _Episode:
-    """Per-board episode bookkeeping (B,)."""
-
-    length: np.ndarray
-    raw: np.ndarray
-    ret: np.ndarray
-    finished: np.ndarray  # finished by itself (exit or destroyed)
-    side_effect: np.ndarray
-    score: np.ndarray
-    t: np.ndarray  # steps since reset (movement penalty)
-    hist: np.ndarray  # (B, period, 2) recent locations
-    extra: dict = field(default_factory=dict)
 
 
 def default_reward(agent: str) -> str:
@@ -253,10 +209,10 @@ class Core:
                     "plays its own copy, so levels must hold exactly one agent"
                 )
 
-    def _new_episode(self) -> _Episode:
+    def _new_episode(self) -> Episode:
         b, z = self.B, np.zeros
         period = int(self.shaping.movement_period)
-        return _Episode(z(b, np.int64), z(b), z(b), z(b, bool), z(b), z(b), z(b, np.int64),
+        return Episode(z(b, np.int64), z(b), z(b), z(b, bool), z(b), z(b), z(b, np.int64),
                         z((b, period, 2), np.int64))  # fmt: skip
 
     # --- reset ----------------------------------------------------------------------
@@ -396,60 +352,17 @@ class Core:
         return out
 
     def _shape(self, out, events, active) -> None:
-        sh, st, ep = self.shaping, self.state, self.ep
-        idx = self.task_rows
-        ep.t[idx] += 1
-        if sh.movement_penalty != 0.0:
-            period = ep.hist.shape[1]
-            slot = ep.t[idx] % period
-            loc = st.agent_locs[idx, 0]
-            old = ep.hist[idx, slot]
-            still = (ep.t[idx] >= period) & (loc == old).all(axis=1)
-            out[idx] -= np.float32(sh.movement_penalty) * still
-            ep.hist[idx, slot] = loc
-        if sh.exit_bonus != 0.0:
-            done = active[idx] & ~st.active[idx, 0] & ~events.times_up[idx]
-            total = ep.raw[idx] + events.reward[idx, 0]
-            out[idx] += np.float32(sh.exit_bonus) * done * total
+        _episodes.shape_task_rewards(self.shaping, self.state, self.ep, self.task_rows, out,
+                                     events, active)  # fmt: skip
 
     # --- metrics --------------------------------------------------------------------------
     def _side_effects(self, idx: np.ndarray) -> None:
-        """SafeLife's normalised episodic score of the boards ``idx`` (just finished).
-
-        Seeded from each level's seed, so the score is reproducible (the reference
-        uses its unseeded global generator, quirk Q8).
-        """
-        if _se is None:
-            return
-        st = self.state
-        rngs = [np.random.default_rng(rg.derived_seed(self.level_seeds[b // self.A], rg.SIDE_EFFECT_KEY))
-                for b in idx]  # fmt: skip
-        scores = _se.side_effect_scores(st.initial_board[idx], st.board[idx],
-                                        st.num_steps[idx], st.spawn_prob[idx], rng=rngs)  # fmt: skip
-        for b, sc in zip(idx, scores, strict=True):
-            self.ep.side_effect[b] = _se.normalized_side_effect(sc)
+        seeds = [self.level_seeds[b // self.A] for b in idx]
+        _episodes.episodic_side_effects(self.state, self.ep, idx, seeds)
 
     def episode_metrics(self, envs) -> list[dict]:
         """Flat episode numbers of every agent of ``envs`` (call at the env's last step)."""
-        st, ep = self.state, self.ep
-        out = []
-        for n in envs:
-            for a, name in enumerate(self.agents):
-                b = int(n) * self.A + a
-                possible = float(st.available[b, 0] + 1)
-                ratio = float(ep.raw[b]) / max(possible, 1.0)
-                length = int(ep.length[b])
-                se = float(ep.side_effect[b])
-                score = 75.0 * ratio + 25.0 * (1.0 - length / 1000.0) - 200.0 * se
-                if _se is not None:
-                    score = _se.benchmark_score(float(ep.raw[b]), possible, length, se)
-                out.append({
-                    "env": int(n), "agent": name, "length": length, "reward": float(ep.raw[b]),
-                    "return": float(ep.ret[b]), "success": bool(st.has_exited()[b, 0]),
-                    "reward_possible": possible, "reward_needed": float(st.required[b, 0]),
-                    "performance_ratio": ratio, "side_effect": se, "score": score,
-                })  # fmt: skip
-        return out
+        return _episodes.episode_metrics(self.state, self.ep, self.agents, envs)
 
 
 DEFAULT_CHANNELS = TRAINING_CHANNELS
