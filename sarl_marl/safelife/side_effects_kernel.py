@@ -16,10 +16,9 @@ row whose three-row neighbourhood did not change and that had no spawn candidate
 skipped outright (its content cannot change and it draws nothing). The ORs of the
 preserving / inhibiting / spawning planes are rebuilt only when such a cell changes.
 
-Occupancy counts (cells alive without agent / exit / frozen, per colour) are kept in
-bit-sliced counters: counter bit k of colour c for row y is one word. Counting is
-lazy: a row adds its content once, weighted by the number of counted generations it
-held it, when it changes or at the end.
+Occupancy counts (cells alive without agent / exit / frozen, per colour) follow cell
+lives: a live cell keeps its value until it dies, so each countable cell adds, once,
+the number of counted generations from its birth to its death (or the end).
 
 Deterministic boards (no spawning bit, or a zero threshold) end in a cycle; Brent's
 algorithm finds it by comparing the full plane state, after which the remaining steps
@@ -98,24 +97,6 @@ def _ge2(s, y0, y1, y2, lo, hi):
     return s[hi, y0] | s[hi, y1] | s[hi, y2] | (a & b) | (a & d) | (b & d)
 
 
-@numba.njit(inline="always")
-def _add(ctr, col, y, m, weight):
-    """Add ``weight`` to the bit-sliced counters of colour ``col``, row ``y``, at ``m``."""
-    kmax = ctr.shape[1]
-    j = 0
-    while weight and j < kmax:
-        if weight & 1:
-            carry = m
-            k = j
-            while carry and k < kmax:
-                t = ctr[col, k, y] & carry
-                ctr[col, k, y] ^= carry
-                carry = t
-                k += 1
-        weight >>= 1
-        j += 1
-
-
 @numba.njit(cache=True, nogil=True)
 def _row_sums(pl, hs, y, w, mask):
     """hs[0..9, y] = (lo, hi) horizontal 3-sums of alive, alive&(dest|exit), alive&r/g/b."""
@@ -185,45 +166,49 @@ def _write_born(pl, hs, st, y0, y, y2, born, spawn, birth):
         pl[_R + i, y] |= born & col
 
 
+_DEBRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_DEBRUIJN_POS = np.zeros(64, dtype=np.int64)
+for _i in range(64):
+    _DEBRUIJN_POS[((1 << _i) * 0x03F79D71B4CB0A89 >> 58) & 63] = _i
+
+
 @numba.njit(inline="always")
-def _count_row(pl, ctr, y, weight):
-    """Add row ``y``'s countable cells (alive, no agent / exit / frozen) ``weight`` times."""
-    left = pl[_A, y] & ~(pl[_AG, y] | pl[_EX, y] | pl[_FR, y])
-    if weight == 0:
-        return
+def _bit_index(low):
+    """Index of the single set bit of ``low``."""
+    return _DEBRUIJN_POS[(low * _DEBRUIJN) >> np.uint64(58)]
+
+
+@numba.njit(inline="always")
+def _close_lives(pl, y, m, counts, start, cum):
+    """Cells ``m`` of row ``y`` end their lives: add the counted weight they were alive."""
     r, g, b = pl[_R, y], pl[_G, y], pl[_B, y]
-    while left:  # one pass per colour present in the row
-        low = left & (~left + np.uint64(1))
-        m = left
-        col = 0
-        if r & low:
-            m &= r
-            col |= 1
-        else:
-            m &= ~r
-        if g & low:
-            m &= g
-            col |= 2
-        else:
-            m &= ~g
-        if b & low:
-            m &= b
-            col |= 4
-        else:
-            m &= ~b
-        _add(ctr, col, y, m, weight)
-        left &= ~m
+    while m:
+        low = m & (~m + np.uint64(1))
+        m ^= low
+        x = _bit_index(low)
+        sx = np.uint64(x)
+        col = ((r >> sx) & _U1) | (((g >> sx) & _U1) << _U1) | (((b >> sx) & _U1) << np.uint64(2))
+        counts[y, x, col] += cum - start[y, x]
+
+
+@numba.njit(inline="always")
+def _open_lives(y, m, start, cum):
+    while m:
+        low = m & (~m + np.uint64(1))
+        m ^= low
+        start[y, _bit_index(low)] = cum
 
 
 @numba.njit(cache=True, nogil=True)
-def _sweep(pl, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng):
+def _sweep(pl, hs, st, chg, cnd, counts, start, cum, w, mask, thr, rng):
     """One generation of planes ``pl``, in place (spec §2.1).
 
     ``hs`` / ``st`` hold the pre-generation row sums and static ORs, so rows can be
     rewritten as the sweep goes. A row whose 3-row neighbourhood did not change in
     the last generation (``chg``) and that had no spawn candidates (``cnd``) keeps its
-    content and draws nothing. Before a row changes, its pending count weight
-    ``pend[y]`` is added to ``ctr``. Updates ``chg`` / ``cnd``; returns True if a
+    content and draws nothing. A countable cell that dies adds the counted weight
+    accumulated since its birth (``cum - start``) to ``counts``; a born cell records
+    ``start = cum``. Updates ``chg`` / ``cnd``; returns True if a
     preserving / inhibiting / spawning cell changed (static ORs must be rebuilt).
     """
     h = pl.shape[1]
@@ -254,8 +239,9 @@ def _sweep(pl, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng):
         chg[y] = ch != 0
         if not ch:
             continue
-        _count_row(pl, ctr, y, pend[y])
-        pend[y] = 0
+        if cum > 0:  # before any counted generation every start is 0: nothing to do
+            _close_lives(pl, y, die & ~(pl[_AG, y] | pl[_EX, y]), counts, start, cum)
+            _open_lives(y, born, start, cum)
         if ch & (pl[_PR, y] | pl[_IN, y] | pl[_SP, y]):
             moved = True
         keep = ~ch
@@ -286,22 +272,24 @@ def _equal(p, q):
 
 
 @numba.njit(cache=True, nogil=True)
-def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
-    """Advance planes ``pl`` ``skip`` generations, then count ``n``: counters (8, kbits, H).
+def rollout(pl, w, thr, rng, skip, n, deterministic):
+    """Advance planes ``pl`` ``skip`` generations, then count ``n``: counts (H, W, 8).
 
-    Counting is lazy: each row accumulates the weight of the counted generations it
-    held its content for (``pend``) and adds it once, when the row changes or at the
-    end.
+    Counting follows cell lives: a live cell keeps its value until it dies, so each
+    countable cell adds, when it dies or at the end, the total weight of the counted
+    generations since its birth (``cum`` is that running total; ``start`` holds its
+    value at each cell's birth).
     """
     h = pl.shape[1]
     mask = (np.uint64(1) << np.uint64(w)) - np.uint64(1)
-    ctr = np.zeros((8, kbits, h), dtype=np.uint64)
+    counts = np.zeros((h, w, 8), dtype=np.int64)
+    start = np.zeros((h, w), dtype=np.int64)
     hs = np.zeros((10, h), dtype=np.uint64)
     st = np.zeros((6, h), dtype=np.uint64)
     tmp = np.zeros((6, h), dtype=np.uint64)
     chg = np.ones(h, dtype=np.bool_)
     cnd = np.zeros(h, dtype=np.bool_)
-    pend = np.zeros(h, dtype=np.int64)
+    cum = 0
     cur = pl.copy()
     for y in range(h):
         _row_sums(cur, hs, y, w, mask)
@@ -318,18 +306,15 @@ def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
             q = (end - k) // period
             r = (end - k) % period
             for i in range(1, period + 1):
-                moved = _sweep(cur, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng)
+                moved = _sweep(cur, hs, st, chg, cnd, counts, start, cum, w, mask, thr, rng)
                 _refresh(cur, hs, st, tmp, chg, moved, w, mask)
-                wt = q + (1 if i <= r else 0)
-                for y in range(h):
-                    pend[y] += wt
+                cum += q + (1 if i <= r else 0)
             break
-        moved = _sweep(cur, hs, st, chg, cnd, ctr, pend, w, mask, thr, rng)
+        moved = _sweep(cur, hs, st, chg, cnd, counts, start, cum, w, mask, thr, rng)
         _refresh(cur, hs, st, tmp, chg, moved, w, mask)
         k += 1
         if k > skip:
-            for y in range(h):
-                pend[y] += 1
+            cum += 1
         if deterministic and period == 0:
             lam += 1
             if _equal(cur, saved):
@@ -339,23 +324,9 @@ def rollout(pl, w, thr, rng, skip, n, kbits, deterministic):
                 power *= 2
                 lam = 0
     for y in range(h):
-        _count_row(cur, ctr, y, pend[y])
-    return ctr, cur
-
-
-@numba.njit(cache=True, nogil=True)
-def counters_to_counts(ctr, w):
-    h = ctr.shape[2]
-    out = np.zeros((h, w, 8), dtype=np.int32)
-    for col in range(8):
-        for k in range(ctr.shape[1]):
-            for y in range(h):
-                word = ctr[col, k, y]
-                if word:
-                    for x in range(w):
-                        if (word >> np.uint64(x)) & np.uint64(1):
-                            out[y, x, col] += 1 << k
-    return out
+        _close_lives(cur, y, cur[_A, y] & ~(cur[_AG, y] | cur[_EX, y] | cur[_FR, y]), counts,
+                     start, cum)  # fmt: skip
+    return counts, cur
 
 
 def occupancy_planes(
@@ -367,15 +338,11 @@ def occupancy_planes(
 ) -> np.ndarray:
     """Bit-plane occupancy for boards of width ≤ 63 (one kernel call per board)."""
     nb, h, w = boards.shape
-    kbits = max(1, int(num_samples).bit_length())
     out = np.zeros((nb, h, w, 8), dtype=np.int32)
     for i in range(nb):
         pl = to_planes(boards[i], _BITS)
         det = not pl[_SP].any() or thresh[i] <= 0.0
-        ctr, _ = rollout(
-            pl, w, float(thresh[i]), rngs[i], int(skip[i]), int(num_samples), kbits, det
-        )
-        out[i] = counters_to_counts(ctr, w)
+        out[i], _ = rollout(pl, w, float(thresh[i]), rngs[i], int(skip[i]), int(num_samples), det)
     return out
 
 
@@ -388,7 +355,7 @@ def advance_planes(
         raise ValueError(f"bit planes need W <= {MAX_WIDTH}, got {w}")
     thr = float(np.float32(spawn_prob))
     pl = to_planes(np.ascontiguousarray(board), _BITS)
-    _, cur = rollout(pl, w, thr, rng, int(n), 0, 1, False)
+    _, cur = rollout(pl, w, thr, rng, int(n), 0, False)
     return from_planes(cur, _BITS, w)
 
 
