@@ -21,7 +21,8 @@ milliseconds). A hand-written exact solver would be more code to get right and n
 faster at these sizes; a generic LP solver (scipy HiGHS) is an order of magnitude
 slower. For speed the solver is POT's ``emd_c`` itself (the ``ot.emd`` wrapper's checks
 and plan post-processing cost as much as small solves), problems with a single
-source or sink are solved directly, and cost matrices are cut from one cached
+source or sink are solved directly, problems are posed with more rows than columns
+(transposed if need be: same optimum, about 1.7x faster solves), and cost matrices are cut from one cached
 all-pairs table per board shape. SafeLife's pinned pyemd 0.5.1 quantised masses to
 integers (~1e-6 relative error); this module gives the exact float64 value.
 """
@@ -131,6 +132,10 @@ def transport_cost(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
         full = np.ascontiguousarray(cost)
     # the solver wants exactly equal sums; rescale the (already equal up to rounding) sink.
     b = b * (a.sum() / b.sum())
+    if full.shape[0] < full.shape[1]:
+        # the same problem transposed (sinks as sources) has the same optimum; the
+        # network simplex finds it markedly faster with more rows than columns.
+        a, b, full = b, a, np.ascontiguousarray(full.T)
     _, value, _, _, code = emd_c(a, b, full, 10_000_000, 1, None, None)
     if code != 1:
         raise RuntimeError(f"network simplex did not reach the optimum: {check_result(code)}")
