@@ -24,8 +24,8 @@ and plan post-processing cost as much as small solves), problems with a single
 source or sink are solved directly, problems are posed with more rows than columns
 (transposed if need be: same optimum, about 1.7x faster solves), and cost matrices
 are cut from one cached all-pairs table per board shape. SafeLife's pinned pyemd
-0.5.1 quantised masses to
-integers (~1e-6 relative error); this module gives the exact float64 value.
+0.5.1 quantised masses to integers (~1e-6 relative error); this module gives the
+exact float64 value.
 """
 
 from __future__ import annotations
