@@ -48,9 +48,11 @@ def test_plane_occupancy_equals_per_cell_occupancy():
         thr = np.array([np.float32(rng.choice([0.0, 0.3, 1.0]))], dtype=np.float64)
         n, skip = int(rng.integers(1, 80)), np.array([int(rng.integers(0, 40))])
         seed = int(rng.integers(1 << 30))
-        slow = k.occupancy_slow(board[None], thr, [np.random.default_rng(seed)], n, skip)
-        fast = k.occupancy_planes(board[None], thr, [np.random.default_rng(seed)], n, skip)
+        g_slow, g_fast = np.random.default_rng(seed), np.random.default_rng(seed)
+        slow = k.occupancy_slow(board[None], thr, [g_slow], n, skip)
+        fast = k.occupancy_planes(board[None], thr, [g_fast], n, skip)
         np.testing.assert_array_equal(fast, slow)
+        assert g_slow.random() == g_fast.random()  # exactly the same draws consumed
 
 
 def test_long_cycle_shortcut_is_exact():
