@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 
+import numba
 import numpy as np
 import pytest
 
@@ -14,6 +15,7 @@ from sarl_marl.safelife.physics import advance_board
 from sarl_marl.safelife.procgen import CONFIG_NAMES, generate, load_config
 from sarl_marl.safelife.procgen import kernel as K
 from sarl_marl.safelife.procgen import scoring as S
+from sarl_marl.safelife.procgen import scoring_p2 as S2
 from sarl_marl.safelife.procgen.fences import block_sum, build_fence, tree_lattice
 from sarl_marl.safelife.procgen.partition import partition
 
@@ -246,6 +248,21 @@ def _random_state(rng, p, h=12, w=12):
     return kinds, sq, log, frozen, alive, cnt, osc_ok, state
 
 
+@numba.njit
+def _p2_cell_scores(cnt, code, pstate, sq2):
+    """Every cell's three alternative-kind scores from the period-2 table scorer."""
+    rule, tab = S2.p2_tables()
+    n = cnt.shape[1]
+    out_dv = np.full((n, 4), -999, np.int64)
+    out_do = np.full((n, 4), -999, np.int64)
+    g = np.zeros((3, 25), np.int64)
+    dl = np.zeros(25, np.int64)
+    dcb = np.zeros(25, np.int64)
+    for x in range(n):
+        S2._score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, dcb)
+    return out_dv, out_do
+
+
 @pytest.mark.parametrize("p", [1, 2])
 def test_fast_scores_equal_generic(p):
     """The write-free period-1 / period-2 scorers agree with apply-score-undo."""
@@ -255,18 +272,23 @@ def test_fast_scores_equal_generic(p):
         before = (alive.copy(), cnt.copy(), frozen.copy())
         stamp = np.zeros(len(kinds), np.int64)
         aff = np.empty(9 * len(log) + 1, np.int64)
-        buf = [np.zeros(25, np.int64) for _ in range(3)]
+        want = np.full((len(kinds), 4, 2), -999, np.int64)
         for i in range(len(kinds)):
             for k in range(4):
-                if k == kinds[i]:
-                    continue
-                want = S._score_generic(alive, cnt, frozen, osc_ok, state, sq[0], sq, i, k, log,
-                                        stamp, i * 4 + k + 1, aff)  # fmt: skip
-                if p == 1:
-                    got = S._score_p1(alive, cnt, frozen, state, sq[0], i, k)
-                else:
-                    got = S._score_p2(alive, cnt, frozen, osc_ok, state, sq[1], i, k, *buf)
-                assert got == want, (i, k)
+                if k != kinds[i]:
+                    want[i, k] = S._score_generic(alive, cnt, frozen, osc_ok, state, sq[0], sq, i,
+                                                  k, log, stamp, i * 4 + k + 1, aff)  # fmt: skip
+        if p == 1:
+            got = np.full_like(want, -999)
+            for i in range(len(kinds)):
+                for k in range(4):
+                    if k != kinds[i]:
+                        got[i, k] = S._score_p1(alive, cnt, frozen, state, sq[0], i, k)
+        else:
+            code = np.array([S2._code(alive, frozen, osc_ok, i) for i in range(len(kinds))])
+            pstate = np.array([S2._pack_state(s) for s in state])
+            got = np.stack(_p2_cell_scores(cnt, code, pstate, sq[1]), axis=-1)
+        np.testing.assert_array_equal(got, want)
         for a, b in zip(before, (alive, cnt, frozen), strict=True):
             np.testing.assert_array_equal(a, b)
 

@@ -1,10 +1,10 @@
 """Candidate scores and Boltzmann draws of the pattern search (spec §1.8).
 
 ``(ΔV, ΔO)`` of changing one cell to another kind: :func:`_score_generic` (apply,
-rescore the affected cells, undo; any period), and write-free fast paths for period 1
-(:func:`_p1_candidates`, O(1) per kind from cached shifted violations) and period 2
-(:func:`_score_p2`, on the 5×5 patch). Tests check the fast paths against the generic
-one. Draws pick a candidate with probability ∝ exp(−E/T).
+rescore the affected cells, undo; any period) and the write-free fast path for period 1
+(:func:`_p1_candidates`, O(1) per kind from cached shifted violations); period 2 has
+its own module :mod:`.scoring_p2`. Tests check the fast paths against the generic one.
+Draws pick a candidate with probability ∝ exp(−E/T).
 """
 
 from __future__ import annotations
@@ -80,61 +80,6 @@ def _score_p1(alive, cnt, frozen, state, nb, i, k):
             v = 1
         dv += v - (state[j] >> 1)
     return dv, 0
-
-
-@numba.njit(cache=True)
-def _score_p2(alive, cnt, frozen, osc_ok, state, sq2, i, k, new1, dl, dc):
-    """(ΔV, ΔO) of changing cell ``i`` to kind ``k`` for period 2, without writing.
-
-    Works on the 5×5 patch around ``i`` (flat offsets ``sq2[i]``, centre 12): new
-    layer-1 values of the inner 3×3, their changes ``dl`` and the induced change ``dc``
-    of the layer-1 live counts. Needs boards of at least 5×5 (no self-overlap).
-    """
-    a_new, f_new = k & 1, (k >> 1) & 1
-    d = a_new - alive[0, i]
-    for q in range(25):
-        dc[q] = 0
-        dl[q] = 0
-    for r in range(1, 4):
-        for s in range(1, 4):
-            q = 5 * r + s
-            if d == 0 and q != 12:
-                continue  # layer 0 unchanged here: only the centre can change
-            j = sq2[i, q]
-            if q == 12:
-                a0, fz = a_new, f_new
-            else:
-                a0, fz = alive[0, j], frozen[j]
-            l1 = _rule(a0, cnt[0, j] + d, fz, a0)
-            new1[q] = l1
-            delta = l1 - alive[1, j]
-            dl[q] = delta
-            if delta != 0:
-                for u in range(-1, 2):
-                    for v in range(-1, 2):
-                        dc[q + 5 * u + v] += delta
-    dv = 0
-    do = 0
-    for q in range(25):
-        if q != 12 and dl[q] == 0 and dc[q] == 0:
-            continue
-        j = sq2[i, q]
-        if q == 12:
-            a0, fz = a_new, f_new
-        else:
-            a0, fz = alive[0, j], frozen[j]
-        s1 = 0
-        if not fz:
-            l1 = new1[q] if dl[q] != 0 or q == 12 else alive[1, j]
-            osc = 1 if l1 != a0 else 0
-            v = 1 if _rule(l1, cnt[1, j] + dc[q], 0, a0) != a0 else 0
-            if osc and not osc_ok[j]:
-                v += 1
-            s1 = 2 * v + osc
-        s0 = state[j]
-        dv += (s1 >> 1) - (s0 >> 1)
-        do += (s1 & 1) - (s0 & 1)
-    return dv, do
 
 
 def boltzmann_table(period: int, temperature: float, osc_bonus: float) -> np.ndarray:
@@ -222,105 +167,3 @@ def _p1_candidates(
         cand_dv[n_cand] = dv
         n_cand += 1
     return n_cand
-
-
-@numba.njit(cache=True, inline="always")
-def _p2_state(a0, fz, l1, cnt1, osc_ok):
-    """Period-2 cell state (violations × 2 + oscillates) from its layer values."""
-    if fz:
-        return 0
-    osc = 1 if l1 != a0 else 0
-    v = 1 if _rule(l1, cnt1, 0, a0) != a0 else 0
-    if osc and not osc_ok:
-        v += 1
-    return 2 * v + osc
-
-
-@numba.njit(cache=True, inline="always")
-def _score_p2_cell(alive, cnt, frozen, osc_ok, state, sq2, i, out_dv, out_do, new1, dl, dcb):
-    """Period 2: (ΔV, ΔO) of all three alternative kinds of cell ``i`` in one pass.
-
-    Writes ``out_dv[i, k]`` / ``out_do[i, k]`` for every kind ``k`` but the current one. The
-    two kinds that flip aliveness change the neighbours' layer 1 identically: their
-    changes ``dl`` and the induced count changes ``dcb`` on the 5×5 patch are computed
-    once, the outer ring of the patch (which the centre cannot reach) is scored once,
-    and only the inner 3×3 is rescored per kind. The kind that keeps aliveness touches
-    only the inner 3×3. Equals :func:`_score_p2` per kind (tested).
-    """
-    a0c, f0c = alive[0, i], frozen[i]
-    a1c, c0c, c1c = alive[1, i], cnt[0, i], cnt[1, i]
-    # --- the kind that keeps aliveness (frozen flag flipped): only the centre's layer 1
-    f = 1 - f0c
-    l1c = _rule(a0c, c0c, f, a0c)
-    dcen = l1c - a1c
-    dv = 0
-    do = 0
-    s1 = _p2_state(a0c, f, l1c, c1c + dcen, osc_ok[i])
-    dv += (s1 >> 1) - (state[i] >> 1)
-    do += (s1 & 1) - (state[i] & 1)
-    if dcen != 0:
-        for r in range(1, 4):
-            for s in range(1, 4):
-                q = 5 * r + s
-                if q == 12:
-                    continue
-                j = sq2[i, q]
-                s1 = _p2_state(alive[0, j], frozen[j], alive[1, j], cnt[1, j] + dcen, osc_ok[j])
-                dv += (s1 >> 1) - (state[j] >> 1)
-                do += (s1 & 1) - (state[j] & 1)
-    k = a0c | (f << 1)
-    out_dv[i, k] = dv
-    out_do[i, k] = do
-    # --- the two kinds that flip aliveness: shared neighbour changes
-    a_new = 1 - a0c
-    d = a_new - a0c
-    for q in range(25):
-        dcb[q] = 0
-        dl[q] = 0
-    for r in range(1, 4):
-        for s in range(1, 4):
-            q = 5 * r + s
-            if q == 12:
-                continue
-            j = sq2[i, q]
-            a0 = alive[0, j]
-            l1 = _rule(a0, cnt[0, j] + d, frozen[j], a0)
-            new1[q] = l1
-            delta = l1 - alive[1, j]
-            dl[q] = delta
-            if delta != 0:
-                for u in range(-1, 2):
-                    for v in range(-1, 2):
-                        dcb[q + 5 * u + v] += delta
-    ring_dv = 0
-    ring_do = 0
-    for q in range(25):
-        r, s = q // 5, q % 5
-        if (1 <= r <= 3 and 1 <= s <= 3) or dcb[q] == 0:
-            continue
-        j = sq2[i, q]
-        s1 = _p2_state(alive[0, j], frozen[j], alive[1, j], cnt[1, j] + dcb[q], osc_ok[j])
-        ring_dv += (s1 >> 1) - (state[j] >> 1)
-        ring_do += (s1 & 1) - (state[j] & 1)
-    for f in range(2):
-        l1c = a_new if f else _rule(a_new, c0c + d, 0, a_new)
-        dcen = l1c - a1c
-        s1 = _p2_state(a_new, f, l1c, c1c + dcb[12] + dcen, osc_ok[i])
-        dv = ring_dv + (s1 >> 1) - (state[i] >> 1)
-        do = ring_do + (s1 & 1) - (state[i] & 1)
-        for r in range(1, 4):
-            for s in range(1, 4):
-                q = 5 * r + s
-                if q == 12:
-                    continue
-                dc = dcb[q] + dcen
-                if dl[q] == 0 and dc == 0:
-                    continue
-                j = sq2[i, q]
-                l1 = new1[q] if dl[q] != 0 else alive[1, j]
-                s1 = _p2_state(alive[0, j], frozen[j], l1, cnt[1, j] + dc, osc_ok[j])
-                dv += (s1 >> 1) - (state[j] >> 1)
-                do += (s1 & 1) - (state[j] & 1)
-        k = a_new | (f << 1)
-        out_dv[i, k] = dv
-        out_do[i, k] = do

@@ -32,29 +32,11 @@ from .scoring import (
     _p1_shift,
     _penalties,
     _score_generic,
-    _score_p2_cell,
     boltzmann_table,
 )  # fmt: skip
+from .scoring_p2 import _code, _invalidate_p2, _pack_state, _score_p2_cell, p2_tables
 
 __all__ = ["MAX_ITER", "NEW", "OSC", "SUCCESS", "VIOL", "boltzmann_table", "search", "square_table"]
-
-
-@numba.njit(cache=True, inline="always")
-def _invalidate_p2(valid, sq2, sq3, i, log, n_log):
-    """Period 2: drop the cached scores a change at ``i`` (undo log ``log``) can alter.
-
-    A score of cell ``x`` reads layer 0 and the layer-0 counts within radius 2 of ``x``
-    and layer 1 and its counts within radius 2: so a layer-0 change at ``i`` reaches the
-    cells within radius 2 of it, a layer-1 change (which moves the counts of its 3×3)
-    those within radius 3.
-    """
-    for m in range(sq2.shape[1]):
-        valid[sq2[i, m]] = 0
-    for k in range(n_log):
-        if log[k, 0] == 1:
-            c = log[k, 1]
-            for m in range(sq3.shape[1]):
-                valid[sq3[c, m]] = 0
 
 
 @numba.njit(cache=True)
@@ -127,9 +109,17 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     cache_dv = np.zeros((n, 4), np.int64)
     cache_do = np.zeros((n, 4), np.int64)
     valid = np.zeros(n, np.uint8)
-    new1 = np.zeros(25, np.int64)
+    code = np.zeros(n, np.int64)
+    pstate = np.zeros(n, np.int64)
+    if p == 2:
+        for i in range(n):
+            code[i] = _code(alive, frozen, osc_ok, i)
+            pstate[i] = _pack_state(state[i])
+    rule, tab2 = p2_tables()
+    sq_inv = squares[p]
+    g = np.zeros((3, 25), np.int64)
     dl = np.zeros(25, np.int64)
-    dc = np.zeros(25, np.int64)
+    dcb = np.zeros(25, np.int64)
     for it in range(limit):
         n_fill = area - n_kind[0]
         if n_bad == 0 and n_fill >= fill_target:
@@ -153,8 +143,8 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
                                         cand_cell, cand_kind, cand_e, cand_dv)  # fmt: skip
                 continue
             if p == 2 and not valid[i]:
-                _score_p2_cell(alive, cnt, frozen, osc_ok, state, around, i, cache_dv, cache_do,
-                               new1, dl, dc)  # fmt: skip
+                _score_p2_cell(cnt, code, pstate, rule, tab2, around, i, cache_dv, cache_do, g,
+                               dl, dcb)  # fmt: skip
                 valid[i] = 1
             for k in range(4):
                 if k == k0:
@@ -188,12 +178,15 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         cur += 1
         n_aff = _affected(i, log, n_log, p, nb, stamp, cur, aff)
         if p == 2:
-            _invalidate_p2(valid, around, squares[p], i, log, n_log)
+            _invalidate_p2(valid, around, sq_inv, i, log, n_log)
         for m in range(n_aff):
             a = aff[m]
             state[a] = _cell_state(alive, cnt, frozen, osc_ok, a)
             if p == 1:
                 _p1_shift(alive, cnt, frozen, vshift, a)
+            elif p == 2:
+                code[a] = _code(alive, frozen, osc_ok, a)
+                pstate[a] = _pack_state(state[a])
 
             if mask[a] & VIOL and state[a] >= 2:
                 n_bad = _set_add(bad, bad_pos, n_bad, a)

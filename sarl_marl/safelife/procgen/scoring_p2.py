@@ -1,0 +1,151 @@
+"""Period-2 candidate scores of the pattern search (spec §1.8), table driven.
+
+For period 2 a cell's state (violations × 2 + oscillates, :func:`.kernel._cell_state`)
+is a function of its *code* ``alive0 | frozen << 1 | alive1 << 2 | osc_ok << 3`` and its
+layer-1 live count, so the search keeps ``code`` and the packed state
+``violations · 256 + oscillates`` of every cell and looks new states up in
+:func:`p2_tables`. Changes of (ΔV, ΔO) then add up as one packed integer
+(``|ΔO| ≤ 25 < 128``), unpacked by :func:`_unpack`.
+
+:func:`_score_p2_cell` scores all three alternative kinds of one cell on its 5×5 patch
+in one pass, writing nothing but its outputs and scratch. The search caches the scores
+per cell and drops them with :func:`_invalidate_p2` when something they read changes.
+Tests check the scores against the generic apply-score-undo scorer.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .kernel import _rule
+
+#: packing factor of (ΔV, ΔO) sums
+PACK = 256
+
+
+@numba.njit(cache=True)
+def p2_tables():
+    """(L, T): ``L[alive | frozen << 1, count]`` the next aliveness under the search
+    rule; ``T[code, count1]`` the packed state of a cell with that code and layer-1
+    count (0 for frozen cells)."""
+    rule = np.zeros((4, 16), np.int64)
+    tab = np.zeros((16, 16), np.int64)
+    for c0 in range(4):
+        a, fz = c0 & 1, c0 >> 1
+        for m in range(16):
+            rule[c0, m] = _rule(a, m, fz, a)
+    for code in range(16):
+        a0, fz, l1, ok = code & 1, (code >> 1) & 1, (code >> 2) & 1, code >> 3
+        for m in range(16):
+            if fz:
+                continue
+            osc = 1 if l1 != a0 else 0
+            v = 1 if _rule(l1, m, 0, a0) != a0 else 0
+            if osc and not ok:
+                v += 1
+            tab[code, m] = PACK * v + osc
+    return rule, tab
+
+
+@numba.njit(cache=True, inline="always")
+def _code(alive, frozen, osc_ok, j):
+    return alive[0, j] | (frozen[j] << 1) | (alive[1, j] << 2) | (osc_ok[j] << 3)
+
+
+@numba.njit(cache=True, inline="always")
+def _pack_state(s):
+    """Packed form of a :func:`.kernel._cell_state` value."""
+    return PACK * (s >> 1) + (s & 1)
+
+
+@numba.njit(cache=True, inline="always")
+def _unpack(tot):
+    dv = (tot + PACK // 2) // PACK
+    return dv, tot - PACK * dv
+
+
+@numba.njit(cache=True, inline="always")
+def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, dcb):
+    """(ΔV, ΔO) of the three alternative kinds of cell ``x`` into ``out_*[x, kind]``.
+
+    ``g`` (3, 25) scratch: code, layer-1 count and packed state of the 5×5 patch
+    (flat offsets ``sq2[x]``, centre 12); ``dl`` / ``dcb`` (25,) scratch. The two kinds
+    that flip aliveness change the neighbours' layer 1 by the same ``dl`` and the
+    patch's layer-1 counts by its 3×3 box sum ``dcb``; the outer ring (out of the
+    centre's reach) is scored once for both, the inner 3×3 per kind. The kind that
+    keeps aliveness changes only the centre's layer 1. Needs boards of at least 5×5.
+    """
+    for q in range(25):
+        j = sq2[x, q]
+        g[0, q] = code[j]
+        g[1, q] = cnt[1, j]
+        g[2, q] = pstate[j]
+    cx = g[0, 12]
+    a0x, fzx, a1x, okx = cx & 1, (cx >> 1) & 1, (cx >> 2) & 1, cx >> 3
+    c0x, c1x, psx = cnt[0, x], g[1, 12], g[2, 12]
+    # kind keeping aliveness, frozen flag flipped
+    f = 1 - fzx
+    l1c = rule[a0x | (f << 1), c0x]
+    dcen = l1c - a1x
+    tot = tab[a0x | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcen] - psx
+    if dcen != 0:
+        for r in range(1, 4):
+            for s in range(1, 4):
+                q = 5 * r + s
+                if q != 12:
+                    tot += tab[g[0, q], g[1, q] + dcen] - g[2, q]
+    k = a0x | (f << 1)
+    out_dv[x, k], out_do[x, k] = _unpack(tot)
+    # kinds flipping aliveness: shared layer-1 changes of the eight neighbours
+    an = 1 - a0x
+    d = an - a0x
+    for q in range(25):
+        dl[q] = 0
+    for r in range(1, 4):
+        for s in range(1, 4):
+            q = 5 * r + s
+            if q != 12:
+                cq = g[0, q]
+                dl[q] = rule[cq & 3, cnt[0, sq2[x, q]] + d] - ((cq >> 2) & 1)
+    for r in range(5):
+        for s in range(5):
+            acc = 0
+            for u in range(max(r - 1, 1), min(r + 1, 3) + 1):
+                for v in range(max(s - 1, 1), min(s + 1, 3) + 1):
+                    acc += dl[5 * u + v]
+            dcb[5 * r + s] = acc
+    ring = 0
+    for q in range(25):
+        r, s = q // 5, q % 5
+        if r == 0 or r == 4 or s == 0 or s == 4:
+            ring += tab[g[0, q], g[1, q] + dcb[q]] - g[2, q]
+    for f in range(2):
+        l1c = rule[an | (f << 1), c0x + d]
+        dcen = l1c - a1x
+        tot = ring + tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcb[12] + dcen] - psx
+        for r in range(1, 4):
+            for s in range(1, 4):
+                q = 5 * r + s
+                if q != 12:
+                    tot += tab[g[0, q] + 4 * dl[q], g[1, q] + dcb[q] + dcen] - g[2, q]
+        k = an | (f << 1)
+        out_dv[x, k], out_do[x, k] = _unpack(tot)
+
+
+@numba.njit(cache=True, inline="always")
+def _invalidate_p2(valid, sq2, sq3, i, log, n_log):
+    """Drop the cached scores that a change at ``i`` (undo log ``log``) can alter.
+
+    A score of cell ``x`` reads layer 0 and the layer-0 counts within radius 1 of its
+    3×3 (so layer 0 within radius 2) and layer 1 and its counts within radius 2: a
+    layer-0 change at ``i`` reaches the cells within radius 2 of it, a layer-1 change
+    (which moves the counts of its 3×3) those within radius 3.
+    """
+    for m in range(sq2.shape[1]):
+        valid[sq2[i, m]] = 0
+    for k in range(n_log):
+        if log[k, 0] == 1:
+            c = log[k, 1]
+            for m in range(sq3.shape[1]):
+                valid[sq3[c, m]] = 0
