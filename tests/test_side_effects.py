@@ -52,8 +52,7 @@ def test_plane_occupancy_equals_per_cell_occupancy():
         slow = k.occupancy_slow(board[None], thr, [g_slow], n, skip)
         fast = k.occupancy_planes(board[None], thr, [g_fast], n, skip)
         np.testing.assert_array_equal(fast, slow)
-        if thr[0] > 0:  # same draws consumed (at p = 0 the kernel draws nothing)
-            assert g_slow.random() == g_fast.random()
+        assert g_slow.random() == g_fast.random()  # exactly the same draws consumed
 
 
 def test_long_cycle_shortcut_is_exact():

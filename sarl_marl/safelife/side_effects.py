@@ -26,9 +26,8 @@ row, W ≤ 63), in place, skipping rows whose neighbourhood did not change, and 
 occupancy per cell life (birth to death) rather than per generation. The kernel
 draws each spawn candidate's number from the episode's generator itself, one at a
 time in SafeLife's order (about 5 ns a draw), so a caller's generators are consumed
-exactly, draw for draw; nothing is drawn ahead. Boards that cannot spawn (no
-spawner, or ``spawn_prob = 0``) are deterministic: the kernel detects the cycle the
-board enters (Brent's algorithm on the full state) and adds the remaining cycles'
+exactly, draw for draw (also at ``spawn_prob = 0``); nothing is drawn ahead. Boards
+without a spawner are deterministic: the kernel detects the cycle the board enters (Brent's algorithm on the full state) and adds the remaining cycles'
 counts exactly instead of simulating them. Boards wider than 63 columns use the plain
 per-cell :func:`physics.advance` path (same results, slower). EMD: see :mod:`.emd`.
 """

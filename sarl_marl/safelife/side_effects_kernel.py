@@ -20,7 +20,7 @@ Occupancy counts (cells alive without agent / exit / frozen, per colour) follow 
 lives: a live cell keeps its value until it dies, so each countable cell adds, once,
 the number of counted generations from its birth to its death (or the end).
 
-Deterministic boards (no spawning bit, or a zero threshold) end in a cycle; Brent's
+Deterministic boards (no spawning bit) end in a cycle; Brent's
 algorithm finds it by comparing the full plane state, after which the remaining steps
 are accounted exactly (jump over whole cycles before counting; replay one cycle with
 per-step weights while counting).
@@ -232,7 +232,7 @@ def _sweep(pl, hs, st, chg, cnd, counts, start, cum, w, mask, thr, rng):
         cand = free & ~n3 & st[2, y]
         cnd[y] = cand != 0
         spawn = np.uint64(0)
-        if cand and thr > 0.0:
+        if cand:
             spawn = _draw(cand, thr, rng)
         born = birth | spawn
         ch = die | born
@@ -341,7 +341,7 @@ def occupancy_planes(
     out = np.zeros((nb, h, w, 8), dtype=np.int32)
     for i in range(nb):
         pl = to_planes(boards[i], _BITS)
-        det = not pl[_SP].any() or thresh[i] <= 0.0
+        det = not pl[_SP].any()  # at p = 0 spawn candidates still draw (spec §2.2)
         out[i], _ = rollout(pl, w, float(thresh[i]), rngs[i], int(skip[i]), int(num_samples), det)
     return out
 
