@@ -256,8 +256,8 @@ def _p2_cell_scores(cnt, code, pstate, sq2):
     out_dv = np.full((n, 4), -999, np.int64)
     out_do = np.full((n, 4), -999, np.int64)
     g = np.zeros((3, 25), np.int64)
-    dl = np.zeros(25, np.int64)
-    dcb = np.zeros(25, np.int64)
+    dl = np.zeros(49, np.int64)
+    dcb = np.zeros(35, np.int64)
     for x in range(n):
         S2._score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, dcb)
     return out_dv, out_do

@@ -70,17 +70,20 @@ def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, 
     """(ΔV, ΔO) of the three alternative kinds of cell ``x`` into ``out_*[x, kind]``.
 
     ``g`` (3, 25) scratch: code, layer-1 count and packed state of the 5×5 patch
-    (flat offsets ``sq2[x]``, centre 12); ``dl`` / ``dcb`` (25,) scratch. The two kinds
-    that flip aliveness change the neighbours' layer 1 by the same ``dl`` and the
-    patch's layer-1 counts by its 3×3 box sum ``dcb``; the outer ring (out of the
-    centre's reach) is scored once for both, the inner 3×3 per kind. The kind that
-    keeps aliveness changes only the centre's layer 1. Needs boards of at least 5×5.
+    (flat offsets ``sq2[x]``, centre 12); ``dl`` (49,) scratch (7×7, padded) and
+    ``dcb`` (35,) scratch. The two kinds that flip aliveness change the neighbours'
+    layer 1 by the same ``dl`` and the patch's layer-1 counts by its 3×3 box sum
+    ``dcb``; the outer ring (out of the centre's reach) is scored once for both, the
+    inner 3×3 per kind. The kind that keeps aliveness changes only the centre's
+    layer 1. Needs boards of at least 5×5.
     """
-    for q in range(25):
-        j = sq2[x, q]
-        g[0, q] = code[j]
-        g[1, q] = cnt[1, j]
-        g[2, q] = pstate[j]
+    for r in range(1, 4):
+        for s in range(1, 4):
+            q = 5 * r + s
+            j = sq2[x, q]
+            g[0, q] = code[j]
+            g[1, q] = cnt[1, j]
+            g[2, q] = pstate[j]
     cx = g[0, 12]
     a0x, fzx, a1x, okx = cx & 1, (cx >> 1) & 1, (cx >> 2) & 1, cx >> 3
     c0x, c1x, psx = cnt[0, x], g[1, 12], g[2, 12]
@@ -100,35 +103,48 @@ def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, 
     # kinds flipping aliveness: shared layer-1 changes of the eight neighbours
     an = 1 - a0x
     d = an - a0x
-    for q in range(25):
-        dl[q] = 0
+    moved = 0
     for r in range(1, 4):
         for s in range(1, 4):
             q = 5 * r + s
             if q != 12:
                 cq = g[0, q]
-                dl[q] = rule[cq & 3, cnt[0, sq2[x, q]] + d] - ((cq >> 2) & 1)
-    for r in range(5):
-        for s in range(5):
-            acc = 0
-            for u in range(max(r - 1, 1), min(r + 1, 3) + 1):
-                for v in range(max(s - 1, 1), min(s + 1, 3) + 1):
-                    acc += dl[5 * u + v]
-            dcb[5 * r + s] = acc
+                e = rule[cq & 3, cnt[0, sq2[x, q]] + d] - ((cq >> 2) & 1)
+                dl[7 * r + s + 8] = e
+                moved |= e
     ring = 0
-    for q in range(25):
-        r, s = q // 5, q % 5
-        if r == 0 or r == 4 or s == 0 or s == 4:
-            ring += tab[g[0, q], g[1, q] + dcb[q]] - g[2, q]
+    if moved != 0:
+        # box sums of the padded 7×7 dl: rows, then columns (dcb[5 r + s], r, s < 5)
+        for r in range(7):
+            for s in range(5):
+                dcb[5 * r + s] = dl[7 * r + s] + dl[7 * r + s + 1] + dl[7 * r + s + 2]
+        for r in range(5):
+            for s in range(5):
+                dcb[5 * r + s] = dcb[5 * r + s] + dcb[5 * r + s + 5] + dcb[5 * r + s + 10]
+        for q in range(25):
+            r, s = q // 5, q % 5
+            if (r == 0 or r == 4 or s == 0 or s == 4) and dcb[q] != 0:
+                j = sq2[x, q]
+                ring += tab[code[j], cnt[1, j] + dcb[q]] - pstate[j]
     for f in range(2):
         l1c = rule[an | (f << 1), c0x + d]
         dcen = l1c - a1x
-        tot = ring + tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcb[12] + dcen] - psx
-        for r in range(1, 4):
-            for s in range(1, 4):
-                q = 5 * r + s
-                if q != 12:
-                    tot += tab[g[0, q] + 4 * dl[q], g[1, q] + dcb[q] + dcen] - g[2, q]
+        if moved != 0:
+            tot = ring + tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcb[12] + dcen] - psx
+            for r in range(1, 4):
+                for s in range(1, 4):
+                    q = 5 * r + s
+                    if q != 12:
+                        tot += (tab[g[0, q] + 4 * dl[7 * r + s + 8], g[1, q] + dcb[q] + dcen]
+                                - g[2, q])  # fmt: skip
+        else:
+            tot = tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcen] - psx
+            if dcen != 0:
+                for r in range(1, 4):
+                    for s in range(1, 4):
+                        q = 5 * r + s
+                        if q != 12:
+                            tot += tab[g[0, q], g[1, q] + dcen] - g[2, q]
         k = an | (f << 1)
         out_dv[x, k], out_do[x, k] = _unpack(tot)
 
@@ -137,10 +153,10 @@ def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, 
 def _invalidate_p2(valid, sq2, sq3, i, log, n_log):
     """Drop the cached scores that a change at ``i`` (undo log ``log``) can alter.
 
-    A score of cell ``x`` reads layer 0 and the layer-0 counts within radius 1 of its
-    3×3 (so layer 0 within radius 2) and layer 1 and its counts within radius 2: a
-    layer-0 change at ``i`` reaches the cells within radius 2 of it, a layer-1 change
-    (which moves the counts of its 3×3) those within radius 3.
+    The scores of cell ``x`` read layer 0 within radius 2 of ``x`` (the layer-0 counts
+    of its 3×3) and layer 1 with its counts within radius 2: so a layer-0 change at
+    ``i`` reaches the cells within radius 2 of it, a layer-1 change (which moves the
+    counts of its own 3×3) those within radius 3.
     """
     for m in range(sq2.shape[1]):
         valid[sq2[i, m]] = 0

@@ -118,8 +118,8 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     rule, tab2 = p2_tables()
     sq_inv = squares[p]
     g = np.zeros((3, 25), np.int64)
-    dl = np.zeros(25, np.int64)
-    dcb = np.zeros(25, np.int64)
+    dl = np.zeros(49, np.int64)
+    dcb = np.zeros(35, np.int64)
     for it in range(limit):
         n_fill = area - n_kind[0]
         if n_bad == 0 and n_fill >= fill_target:
