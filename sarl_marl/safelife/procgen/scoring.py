@@ -101,6 +101,40 @@ def boltzmann_table(period: int, temperature: float, osc_bonus: float) -> np.nda
 
 
 @numba.njit(cache=True, inline="always")
+def _kind_factors(pen, ek, temperature):
+    """``ek[k] = exp(−(pen[k] − min pen)/T)``: the penalty factor of each kind."""
+    p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
+    for k in range(4):
+        ek[k] = np.exp(-(pen[k] - p_min) / temperature)
+
+
+@numba.njit(cache=True, inline="always")
+def _draw_weights(w, n, total, rng):
+    """Index drawn with probability ``w[j] / total`` (``total`` = the sum of ``w[:n]``)."""
+    u = rng.random() * total
+    acc = 0.0
+    for j in range(n):
+        acc += w[j]
+        if u < acc:
+            return j
+    return n - 1
+
+
+@numba.njit(cache=True, inline="always")
+def _p2_weights(cand_dv, cand_do, tab, dv_off, do_off, i, k0, out):
+    """``out[i, k] = tab[ΔV, ΔO]`` of cell ``i``'s alternative kinds (−1: off the table)."""
+    for k in range(4):
+        if k == k0:
+            continue
+        a = cand_dv[i, k] + dv_off
+        b = cand_do[i, k] + do_off
+        if a < 0 or a >= tab.shape[0] or b < 0 or b >= tab.shape[1]:
+            out[i, k] = -1.0
+        else:
+            out[i, k] = tab[a, b]
+
+
+@numba.njit(cache=True, inline="always")
 def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, pen, ek, temperature, rng):
     """Like :func:`_draw` from the precomputed factors; −1 if they cannot be used."""
     p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))

@@ -28,8 +28,11 @@ from .kernel import (
 from .scoring import (
     _draw,
     _draw_tab,
+    _draw_weights,
+    _kind_factors,
     _p1_candidates,
     _p1_shift,
+    _p2_weights,
     _penalties,
     _score_generic,
     boltzmann_table,
@@ -108,6 +111,8 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     # period 2: cached (ΔV, ΔO) per cell and kind, valid while nothing they read changed
     cache_dv = np.zeros((n, 4), np.int64)
     cache_do = np.zeros((n, 4), np.int64)
+    cache_w = np.zeros((n, 4))
+    cand_w = np.empty(n_cand_max)
     valid = np.zeros(n, np.uint8)
     code = np.zeros(n, np.int64)
     pstate = np.zeros(n, np.int64)
@@ -133,6 +138,10 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         n_seed = _set_remove(seed_items, seed_pos, n_seed, focus)
         _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, pen)
         n_cand = 0
+        if p == 2 and use_tab:
+            _kind_factors(pen, ek, temperature)
+        tab_ok = use_tab
+        total = 0.0
         for m in range(around.shape[1]):
             i = around[focus, m]
             if not mask[i] & NEW:
@@ -142,20 +151,31 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
                 n_cand = _p1_candidates(alive, cnt, state, vshift, nb, i, k0, pen, n_cand,
                                         cand_cell, cand_kind, cand_e, cand_dv)  # fmt: skip
                 continue
-            if p == 2 and not valid[i]:
-                _score_p2_cell(cnt, code, pstate, rule, tab2, around, i, cache_dv, cache_do, g,
-                               dl, dcb)  # fmt: skip
-                valid[i] = 1
+            if p == 2:
+                if not valid[i]:
+                    _score_p2_cell(cnt, code, pstate, rule, tab2, around, i, cache_dv, cache_do,
+                                   g, dl, dcb)  # fmt: skip
+                    _p2_weights(cache_dv, cache_do, tab, dv_off, do_off, i, k0, cache_w)
+                    valid[i] = 1
+                for k in range(4):
+                    if k != k0:
+                        wk = cache_w[i, k] * ek[k]
+                        if cache_w[i, k] < 0:
+                            tab_ok = False
+                        total += wk
+                        cand_w[n_cand] = wk
+                        cand_cell[n_cand] = i
+                        cand_kind[n_cand] = k
+                        cand_e[n_cand] = cache_dv[i, k] - osc_bonus * cache_do[i, k] + pen[k]
+                        n_cand += 1
+                continue
             for k in range(4):
                 if k == k0:
                     continue
-                if p == 2:
-                    dv, do = cache_dv[i, k], cache_do[i, k]
-                else:
-                    cur += 1
-                    dv, do = _score_generic(
-                        alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, stamp, cur, aff
-                    )
+                cur += 1
+                dv, do = _score_generic(
+                    alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, stamp, cur, aff
+                )
                 cand_cell[n_cand] = i
                 cand_kind[n_cand] = k
                 cand_e[n_cand] = dv - osc_bonus * do + pen[k]
@@ -165,7 +185,10 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         if n_cand == 0:
             continue
         j = -1
-        if use_tab:
+        if p == 2:
+            if tab_ok and total > 0.0 and total < np.inf:
+                j = _draw_weights(cand_w, n_cand, total, rng)
+        elif use_tab:
             j = _draw_tab(cand_dv, cand_do, cand_kind, n_cand, tab, dv_off, do_off, pen, ek,
                           temperature, rng)  # fmt: skip
         if j < 0:
