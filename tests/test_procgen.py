@@ -249,17 +249,18 @@ def _random_state(rng, p, h=12, w=12):
 
 
 @numba.njit
-def _p2_cell_scores(cnt, code, pstate, sq2):
+def _p2_cell_scores(alive, cnt, frozen, osc_ok, sq2):
     """Every cell's three alternative-kind scores from the period-2 table scorer."""
     rule, tab = S2.p2_tables()
     n = cnt.shape[1]
+    key = np.array([S2._key(alive, cnt, frozen, osc_ok, j) for j in range(n)])
     out_dv = np.full((n, 4), -999, np.int64)
     out_do = np.full((n, 4), -999, np.int64)
-    g = np.zeros((3, 25), np.int64)
+    w = np.zeros(25, np.int64)
     dl = np.zeros(49, np.int64)
     dcb = np.zeros(35, np.int64)
     for x in range(n):
-        S2._score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, dcb)
+        S2._score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb)
     return out_dv, out_do
 
 
@@ -285,9 +286,7 @@ def test_fast_scores_equal_generic(p):
                     if k != kinds[i]:
                         got[i, k] = S._score_p1(alive, cnt, frozen, state, sq[0], i, k)
         else:
-            code = np.array([S2._code(alive, frozen, osc_ok, i) for i in range(len(kinds))])
-            pstate = np.array([S2._pack_state(s) for s in state])
-            got = np.stack(_p2_cell_scores(cnt, code, pstate, sq[1]), axis=-1)
+            got = np.stack(_p2_cell_scores(alive, cnt, frozen, osc_ok, sq[1]), axis=-1)
         np.testing.assert_array_equal(got, want)
         for a, b in zip(before, (alive, cnt, frozen), strict=True):
             np.testing.assert_array_equal(a, b)

@@ -2,9 +2,10 @@
 
 For period 2 a cell's state (violations × 2 + oscillates, :func:`.kernel._cell_state`)
 is a function of its *code* ``alive0 | frozen << 1 | alive1 << 2 | osc_ok << 3`` and its
-layer-1 live count, so the search keeps ``code`` and the packed state
-``violations · 256 + oscillates`` of every cell and looks new states up in
-:func:`p2_tables`. Changes of (ΔV, ΔO) then add up as one packed integer
+layer-1 live count; its layer-1 value is a function of ``alive0 | frozen << 1`` and its
+layer-0 count. The search keeps one *key* per cell (:func:`_key`) holding both pairs,
+and :func:`p2_tables` maps them to the packed state ``violations · 256 + oscillates``
+and to the next aliveness. Changes of (ΔV, ΔO) add up as one packed integer
 (``|ΔO| ≤ 25 < 128``), unpacked by :func:`_unpack`.
 
 :func:`_score_p2_cell` scores all three alternative kinds of one cell on its 5×5 patch
@@ -22,19 +23,20 @@ from .kernel import _rule
 
 #: packing factor of (ΔV, ΔO) sums
 PACK = 256
+#: key bit of the layer-1 aliveness (code bit 2 of the low byte)
+L1_BIT = 64
 
 
 @numba.njit(cache=True)
 def p2_tables():
-    """(L, T): ``L[alive | frozen << 1, count]`` the next aliveness under the search
-    rule; ``T[code, count1]`` the packed state of a cell with that code and layer-1
-    count (0 for frozen cells)."""
-    rule = np.zeros((4, 16), np.int64)
-    tab = np.zeros((16, 16), np.int64)
+    """(R, T): ``R[(alive | frozen << 1) << 4 | count0]`` the next aliveness under the
+    search rule; ``T[code << 4 | count1]`` the packed state (0 for frozen cells)."""
+    rule = np.zeros(64, np.int64)
+    tab = np.zeros(256, np.int64)
     for c0 in range(4):
         a, fz = c0 & 1, c0 >> 1
         for m in range(16):
-            rule[c0, m] = _rule(a, m, fz, a)
+            rule[c0 << 4 | m] = _rule(a, m, fz, a)
     for code in range(16):
         a0, fz, l1, ok = code & 1, (code >> 1) & 1, (code >> 2) & 1, code >> 3
         for m in range(16):
@@ -44,19 +46,16 @@ def p2_tables():
             v = 1 if _rule(l1, m, 0, a0) != a0 else 0
             if osc and not ok:
                 v += 1
-            tab[code, m] = PACK * v + osc
+            tab[code << 4 | m] = PACK * v + osc
     return rule, tab
 
 
 @numba.njit(cache=True, inline="always")
-def _code(alive, frozen, osc_ok, j):
-    return alive[0, j] | (frozen[j] << 1) | (alive[1, j] << 2) | (osc_ok[j] << 3)
-
-
-@numba.njit(cache=True, inline="always")
-def _pack_state(s):
-    """Packed form of a :func:`.kernel._cell_state` value."""
-    return PACK * (s >> 1) + (s & 1)
+def _key(alive, cnt, frozen, osc_ok, j):
+    """``(code << 4 | count1) | ((code & 3) << 4 | count0) << 8`` of cell ``j``."""
+    c0 = alive[0, j] | (frozen[j] << 1)
+    code = c0 | (alive[1, j] << 2) | (osc_ok[j] << 3)
+    return (np.int64(code) << 4 | cnt[1, j]) | (np.int64(c0) << 4 | cnt[0, j]) << 8
 
 
 @numba.njit(cache=True, inline="always")
@@ -66,38 +65,37 @@ def _unpack(tot):
 
 
 @numba.njit(cache=True, inline="always")
-def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, dcb):
+def _score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb):
     """(ΔV, ΔO) of the three alternative kinds of cell ``x`` into ``out_*[x, kind]``.
 
-    ``g`` (3, 25) scratch: code, layer-1 count and packed state of the 5×5 patch
-    (flat offsets ``sq2[x]``, centre 12); ``dl`` (49,) scratch (7×7, padded) and
-    ``dcb`` (35,) scratch. The two kinds that flip aliveness change the neighbours'
-    layer 1 by the same ``dl`` and the patch's layer-1 counts by its 3×3 box sum
-    ``dcb``; the outer ring (out of the centre's reach) is scored once for both, the
-    inner 3×3 per kind. The kind that keeps aliveness changes only the centre's
-    layer 1. Needs boards of at least 5×5.
+    ``w`` (25,) scratch: keys of the inner 3×3 of the 5×5 patch (flat offsets
+    ``sq2[x]``, centre 12); ``dl`` (49,) scratch (7×7, padded; zero but for the
+    neighbour entries this writes) and ``dcb`` (35,) scratch. The two kinds that flip
+    aliveness change the neighbours' layer 1 by the same ``dl`` and the patch's layer-1
+    counts by its 3×3 box sum ``dcb``; the outer ring (out of the centre's reach) is
+    scored once for both, the inner 3×3 per kind. The kind that keeps aliveness changes
+    only the centre's layer 1. Needs boards of at least 5×5.
     """
     for r in range(1, 4):
         for s in range(1, 4):
-            q = 5 * r + s
-            j = sq2[x, q]
-            g[0, q] = code[j]
-            g[1, q] = cnt[1, j]
-            g[2, q] = pstate[j]
-    cx = g[0, 12]
+            w[5 * r + s] = key[sq2[x, 5 * r + s]]
+    kx = w[12]
+    k1x = kx & 255
+    cx, c1x, c0x = k1x >> 4, k1x & 15, (kx >> 8) & 15
     a0x, fzx, a1x, okx = cx & 1, (cx >> 1) & 1, (cx >> 2) & 1, cx >> 3
-    c0x, c1x, psx = cnt[0, x], g[1, 12], g[2, 12]
+    psx = tab[k1x]
     # kind keeping aliveness, frozen flag flipped
     f = 1 - fzx
-    l1c = rule[a0x | (f << 1), c0x]
+    l1c = rule[(a0x | (f << 1)) << 4 | c0x]
     dcen = l1c - a1x
-    tot = tab[a0x | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcen] - psx
+    tot = tab[(a0x | (f << 1) | (l1c << 2) | (okx << 3)) << 4 | (c1x + dcen)] - psx
     if dcen != 0:
         for r in range(1, 4):
             for s in range(1, 4):
                 q = 5 * r + s
                 if q != 12:
-                    tot += tab[g[0, q], g[1, q] + dcen] - g[2, q]
+                    kq = w[q] & 255
+                    tot += tab[kq + dcen] - tab[kq]
     k = a0x | (f << 1)
     out_dv[x, k], out_do[x, k] = _unpack(tot)
     # kinds flipping aliveness: shared layer-1 changes of the eight neighbours
@@ -108,8 +106,8 @@ def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, 
         for s in range(1, 4):
             q = 5 * r + s
             if q != 12:
-                cq = g[0, q]
-                e = rule[cq & 3, cnt[0, sq2[x, q]] + d] - ((cq >> 2) & 1)
+                kq = w[q]
+                e = rule[(kq >> 8) + d] - ((kq >> 6) & 1)
                 dl[7 * r + s + 8] = e
                 moved |= e
     ring = 0
@@ -124,27 +122,30 @@ def _score_p2_cell(cnt, code, pstate, rule, tab, sq2, x, out_dv, out_do, g, dl, 
         for q in range(25):
             r, s = q // 5, q % 5
             if (r == 0 or r == 4 or s == 0 or s == 4) and dcb[q] != 0:
-                j = sq2[x, q]
-                ring += tab[code[j], cnt[1, j] + dcb[q]] - pstate[j]
+                kq = key[sq2[x, q]] & 255
+                ring += tab[kq + dcb[q]] - tab[kq]
     for f in range(2):
-        l1c = rule[an | (f << 1), c0x + d]
+        l1c = rule[(an | (f << 1)) << 4 | (c0x + d)]
         dcen = l1c - a1x
+        centre = (an | (f << 1) | (l1c << 2) | (okx << 3)) << 4 | c1x
         if moved != 0:
-            tot = ring + tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcb[12] + dcen] - psx
+            tot = ring + tab[centre + dcb[12] + dcen] - psx
             for r in range(1, 4):
                 for s in range(1, 4):
                     q = 5 * r + s
                     if q != 12:
-                        tot += (tab[g[0, q] + 4 * dl[7 * r + s + 8], g[1, q] + dcb[q] + dcen]
-                                - g[2, q])  # fmt: skip
+                        kq = w[q] & 255
+                        e = dl[7 * r + s + 8]
+                        tot += tab[kq + L1_BIT * e + dcb[q] + dcen] - tab[kq]
         else:
-            tot = tab[an | (f << 1) | (l1c << 2) | (okx << 3), c1x + dcen] - psx
+            tot = tab[centre + dcen] - psx
             if dcen != 0:
                 for r in range(1, 4):
                     for s in range(1, 4):
                         q = 5 * r + s
                         if q != 12:
-                            tot += tab[g[0, q], g[1, q] + dcen] - g[2, q]
+                            kq = w[q] & 255
+                            tot += tab[kq + dcen] - tab[kq]
         k = an | (f << 1)
         out_dv[x, k], out_do[x, k] = _unpack(tot)
 

@@ -37,7 +37,7 @@ from .scoring import (
     _score_generic,
     boltzmann_table,
 )  # fmt: skip
-from .scoring_p2 import _code, _invalidate_p2, _pack_state, _score_p2_cell, p2_tables
+from .scoring_p2 import _invalidate_p2, _key, _score_p2_cell, p2_tables
 
 __all__ = ["MAX_ITER", "NEW", "OSC", "SUCCESS", "VIOL", "boltzmann_table", "search", "square_table"]
 
@@ -114,15 +114,13 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     cache_w = np.zeros((n, 4))
     cand_w = np.empty(n_cand_max)
     valid = np.zeros(n, np.uint8)
-    code = np.zeros(n, np.int64)
-    pstate = np.zeros(n, np.int64)
+    key = np.zeros(n, np.int64)
     if p == 2:
         for i in range(n):
-            code[i] = _code(alive, frozen, osc_ok, i)
-            pstate[i] = _pack_state(state[i])
+            key[i] = _key(alive, cnt, frozen, osc_ok, i)
     rule, tab2 = p2_tables()
     sq_inv = squares[p]
-    g = np.zeros((3, 25), np.int64)
+    w = np.zeros(25, np.int64)
     dl = np.zeros(49, np.int64)
     dcb = np.zeros(35, np.int64)
     for it in range(limit):
@@ -153,8 +151,7 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
                 continue
             if p == 2:
                 if not valid[i]:
-                    _score_p2_cell(cnt, code, pstate, rule, tab2, around, i, cache_dv, cache_do,
-                                   g, dl, dcb)  # fmt: skip
+                    _score_p2_cell(key, rule, tab2, around, i, cache_dv, cache_do, w, dl, dcb)
                     _p2_weights(cache_dv, cache_do, tab, dv_off, do_off, i, k0, cache_w)
                     valid[i] = 1
                 for k in range(4):
@@ -202,14 +199,15 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         n_aff = _affected(i, log, n_log, p, nb, stamp, cur, aff)
         if p == 2:
             _invalidate_p2(valid, around, sq_inv, i, log, n_log)
+            for m in range(9):  # layer-0 counts (only the 3×3 of i moves)
+                key[nb[i, m]] = _key(alive, cnt, frozen, osc_ok, nb[i, m])
         for m in range(n_aff):
             a = aff[m]
             state[a] = _cell_state(alive, cnt, frozen, osc_ok, a)
             if p == 1:
                 _p1_shift(alive, cnt, frozen, vshift, a)
             elif p == 2:
-                code[a] = _code(alive, frozen, osc_ok, a)
-                pstate[a] = _pack_state(state[a])
+                key[a] = _key(alive, cnt, frozen, osc_ok, a)
 
             if mask[a] & VIOL and state[a] >= 2:
                 n_bad = _set_add(bad, bad_pos, n_bad, a)
