@@ -61,7 +61,9 @@ def board_kinds(board: np.ndarray) -> np.ndarray:
 @functools.lru_cache(maxsize=32)
 def _squares(shape: tuple[int, int], period: int) -> tuple[np.ndarray, ...]:
     """Radius-1..p+1 square tables for a board shape (cached; never mutated)."""
-    return tuple(square_table(shape[0], shape[1], r) for r in range(1, period + 2))
+    return tuple(
+        square_table(shape[0], shape[1], r).astype(np.uint32) for r in range(1, period + 2)
+    )
 
 
 @functools.lru_cache(maxsize=64)
