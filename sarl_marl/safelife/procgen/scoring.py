@@ -135,11 +135,9 @@ def _p2_weights(cand_dv, cand_do, tab, dv_off, do_off, i, k0, out):
 
 
 @numba.njit(cache=True)
-def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, pen, ek, temperature, rng):
-    """Like :func:`_draw` from the precomputed factors; −1 if they cannot be used."""
-    p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
-    for k in range(4):
-        ek[k] = np.exp(-(pen[k] - p_min) / temperature)
+def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, ek, rng):
+    """Like :func:`_draw` from the precomputed factors (``ek``: :func:`_kind_factors`);
+    −1 if they cannot be used."""
     total = 0.0
     for j in range(n):
         a = cand_dv[j] + dv_off

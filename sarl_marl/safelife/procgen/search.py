@@ -101,6 +101,7 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     cand_dv = np.zeros(n_cand_max, np.int64)
     cand_do = np.zeros(n_cand_max, np.int64)
     ek = np.empty(4)
+    pen_prev = np.full(4, np.nan)  # penalties ek was computed for
     use_tab = tab.shape[0] > 0
     dv_off = (tab.shape[0] - 1) // 2
     do_off = (tab.shape[1] - 1) // 2
@@ -136,8 +137,11 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
         n_seed = _set_remove(seed_items, seed_pos, n_seed, focus)
         _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, pen)
         n_cand = 0
-        if p == 2 and use_tab:
-            _kind_factors(pen, ek, temperature)
+        if use_tab and (pen[0] != pen_prev[0] or pen[1] != pen_prev[1] or pen[2] != pen_prev[2]
+                        or pen[3] != pen_prev[3]):  # fmt: skip
+            _kind_factors(pen, ek, temperature)  # exp only when a penalty moved
+            for k in range(4):
+                pen_prev[k] = pen[k]
         tab_ok = use_tab
         total = 0.0
         for m in range(around.shape[1]):
@@ -186,8 +190,7 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
             if tab_ok and total > 0.0 and total < np.inf:
                 j = _draw_weights(cand_w, n_cand, total, rng)
         elif use_tab:
-            j = _draw_tab(cand_dv, cand_do, cand_kind, n_cand, tab, dv_off, do_off, pen, ek,
-                          temperature, rng)  # fmt: skip
+            j = _draw_tab(cand_dv, cand_do, cand_kind, n_cand, tab, dv_off, do_off, ek, rng)
         if j < 0:
             j = _draw(cand_e, n_cand, temperature, rng)
         i = cand_cell[j]
