@@ -52,9 +52,9 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     ``seeds`` flat cell indices (each used at most once as a focus); ``pen_lo`` /
     ``pen_hi`` the (0 %, 100 %) penalty pairs indexed by kind (entry 0 unused); ``nb``
     the 3×3 neighbour table and ``squares[r - 1]`` the radius-r square tables
-    (:func:`square_table`, r = 1..p); ``tab`` the Boltzmann factors of
-    :func:`boltzmann_table` (empty: compute ``exp`` per candidate); ``rng`` a
-    ``numpy.random.Generator``. ``status`` is SUCCESS or MAX_ITER.
+    (:func:`square_table`, r = 1..p + 1: period 2 drops cached scores within radius 3);
+    ``tab`` the Boltzmann factors of :func:`boltzmann_table` (empty: compute ``exp`` per
+    candidate); ``rng`` a ``numpy.random.Generator``. ``status`` is SUCCESS or MAX_ITER.
     """
     n = kinds.shape[0]
     p = period
