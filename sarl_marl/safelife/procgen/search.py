@@ -2,8 +2,11 @@
 
 Each iteration picks a focus cell (a violating VIOL cell, else an unused seed, else any
 NEW cell), scores every NEW cell of the ``(2p+1)²`` square around it changed to each
-of its three other kinds (:mod:`.scoring`), draws one with probability ∝ exp(−E/T),
-``E = ΔV − b·ΔO + penalty``, and applies it to the incremental state (:mod:`.kernel`).
+of its three other kinds (:mod:`.scoring`; period 2: :mod:`.scoring_p2`), draws one with
+probability ∝ exp(−E/T), ``E = ΔV − b·ΔO + penalty``, and applies it to the incremental
+state (:mod:`.kernel`). For period 2 the (ΔV, ΔO) and Boltzmann weights of every cell's
+kinds are cached and dropped only where an applied change can alter them, so the
+candidates and draws are exactly those of rescoring everything each iteration.
 """
 
 from __future__ import annotations
