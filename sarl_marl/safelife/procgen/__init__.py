@@ -8,8 +8,9 @@
   generation stream :func:`generation_seed`.
 
 Modules: ``config`` (YAML schema, merge, random values), ``partition`` (regions),
-``kernel`` / ``scoring`` / ``scoring_p2`` / ``search`` (numba pattern search: incremental layer state,
-candidate scores and draws, the loop), ``patterns`` (retries and acceptance),
+``kernel`` / ``scoring`` / ``scoring_p2`` / ``search`` (numba pattern search:
+incremental layer state, candidate scores and draws, the loop), ``patterns`` (retries
+and acceptance),
 ``fences`` (fences, tree lattice, wrapped helpers), ``layers`` (region population),
 ``assemble`` (agents, exit, regions, buffer, goals, Level).
 """
