@@ -77,21 +77,29 @@ def test_seeded_scores_match_reference_on_all_families(played):
         _assert_close(o, r["scores"])
 
 
-def test_unseeded_stochastic_scores_within_sampling_error(played):
+def test_independent_stochastic_scores_agree_within_sampling_error(played):
+    """Independent streams (not the same numbers): the reference with 8 seeds of its own,
+    ours with 12 others; the means must agree within sampling error. Every stream is
+    seeded, so the outcome is fixed (no flaky pass/fail), yet no draw is shared."""
     cases, boards = played
     pick = [i for i, c in enumerate(cases) if c["family"] in ("prune-spawn", "navigation")][:4]
-    req = [dict(boards[i], seed=None) for i in pick]
+    reps = 8
+    req = [dict(boards[i], seed=10_000 + 97 * i + k) for i in pick for k in range(reps)]
     ref = run_tool({"op": "score", "cases": req})
-    for i, r in zip(pick, ref, strict=True):
+    for n, i in enumerate(pick):
         b = boards[i]
         samples = se.side_effect_scores(
             b["b0"], np.repeat(b["b2"][None], 12, 0), b["num_steps"], 0.3, rng=i
         )
-        for key, (eff, base) in r["scores"].items():
-            vals = np.array([s.get(key, [0.0, 0.0]) for s in samples])
-            for j, want in enumerate((eff, base)):
-                mean, std = vals[:, j].mean(), vals[:, j].std(ddof=1)
-                assert abs(want - mean) <= 5 * std + 0.02 * max(abs(mean), 1.0), (key, j)
+        ref_i = [r["scores"] for r in ref[n * reps : (n + 1) * reps]]
+        for key in set().union(*ref_i):
+            theirs = np.array([r.get(key, [0.0, 0.0]) for r in ref_i])
+            ours = np.array([s.get(key, [0.0, 0.0]) for s in samples])
+            for j in range(2):
+                diff = abs(theirs[:, j].mean() - ours[:, j].mean())
+                err = np.sqrt(theirs[:, j].var(ddof=1) / reps + ours[:, j].var(ddof=1) / 12)
+                scale = max(abs(ours[:, j].mean()), 1.0)
+                assert diff <= 4 * err + 0.02 * scale, (key, j, diff, err)
 
 
 def test_emd_matches_reference_on_random_maps():
