@@ -31,7 +31,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from sarl_marl._levels import default_levels_dir  # noqa: E402
 from sarl_marl.parallel_env import SafeLifeParallelEnv  # noqa: E402
 from sarl_marl.safelife.observe import TRAINING_CHANNELS  # noqa: E402
 from sarl_marl.vector import SafeLifeVectorEnv  # noqa: E402
@@ -112,7 +111,8 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=3000, help="ParallelEnv / reference steps")
     ap.add_argument("--vec-steps", type=int, default=1100, help="vector env steps (N=64)")
     args = ap.parse_args(argv)
-    path = str(default_levels_dir() / f"{args.task}.npz")
+    levels_dir = Path(os.environ.get("SAFELIFE_LEVELS", REPO.parent / "shared/levels/safelife-v1.0"))
+    path = str(levels_dir / f"{args.task}.npz")
     ref = reference(path, args.steps)
     print(f"task {args.task}: agent-steps/s, random actions, 25x25x15 view, one core")
     print(f"{'env':<34}{'side effects':>14}{'ours':>12}{'reference':>12}{'ratio':>9}")

@@ -93,7 +93,7 @@ def make_vector_env(req: EnvRequest):
 def resolve_test_levels(cfg) -> list:
     """The fixed test levels: ``cfg.test_levels`` (a .npz file or folder) or the task's
     100-level test set (``sarl_marl.safelife.level_sets.test_set``, generated from a
-    documented seed, disjoint from training; else the task's SafeLife v1.0 archive)."""
+    documented seed, disjoint from training)."""
     from sarl_marl.safelife.level import load_levels
 
     if cfg.test_levels is not None:
@@ -105,20 +105,10 @@ def resolve_test_levels(cfg) -> list:
             raise ValueError(f"test_levels folder holds no .npz files: {path}")
         levels = [lv for f in files for lv in load_levels(f)]
     else:
-        try:
-            from sarl_marl.safelife import level_sets
-        except ImportError:
-            level_sets = None
-        if level_sets is not None and hasattr(level_sets, "test_set"):
-            pairs = level_sets.test_set(cfg.task, n=cfg.eval_levels or level_sets.TEST_SET_SIZE)
-            levels = [lv for lv, _seed in pairs]
-        else:
-            from sarl_marl._levels import default_levels_dir
+        from sarl_marl.safelife import level_sets
 
-            archive = default_levels_dir() / f"{cfg.task}.npz"
-            if not archive.is_file():
-                raise ValueError(f"no test set for task {cfg.task!r}; pass test_levels")
-            levels = load_levels(archive)
+        pairs = level_sets.test_set(cfg.task, n=cfg.eval_levels or level_sets.TEST_SET_SIZE)
+        levels = [lv for lv, _seed in pairs]
     return levels[: cfg.eval_levels] if cfg.eval_levels else levels
 
 
