@@ -111,7 +111,9 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=3000, help="ParallelEnv / reference steps")
     ap.add_argument("--vec-steps", type=int, default=1100, help="vector env steps (N=64)")
     args = ap.parse_args(argv)
-    levels_dir = Path(os.environ.get("SAFELIFE_LEVELS", REPO.parent / "shared/levels/safelife-v1.0"))
+    levels_dir = Path(
+        os.environ.get("SAFELIFE_LEVELS", REPO.parent / "shared/levels/safelife-v1.0")
+    )
     path = str(levels_dir / f"{args.task}.npz")
     ref = reference(path, args.steps)
     print(f"task {args.task}: agent-steps/s, random actions, 25x25x15 view, one core")
