@@ -13,7 +13,8 @@ Layout (state is data, behaviour is functions of it):
 
 Quick use::
 
-    from sarl_marl.safelife import engine, load_levels, observe
+    from sarl_marl.safelife import engine, load_levels
+    from sarl_marl.safelife.observe import observe
     levels = load_levels("safelife-v1.0/prune-still.npz")
     state = engine.init_state(levels[:8], seeds=range(8))
     events = engine.step(state, actions)          # actions: (B, A) ints in 0..8
@@ -21,14 +22,13 @@ Quick use::
 """
 
 from .level import Level, load_levels, save_level, save_levels
-from .observe import DEFAULT_CHANNELS, TRAINING_CHANNELS, observe
+from .observe import DEFAULT_CHANNELS, TRAINING_CHANNELS
 
 __all__ = [
     "DEFAULT_CHANNELS",
     "TRAINING_CHANNELS",
     "Level",
     "load_levels",
-    "observe",
     "save_level",
     "save_levels",
 ]
