@@ -95,17 +95,24 @@ COUNT_COLUMN = _count_table()
 
 @numba.njit(cache=True, nogil=True)
 def alive_counts(boards, goals, idx, table, out):
-    """``out[b, g, c]`` for boards ``idx``: counted cells by goal colour g and column c (§4.1)."""
+    """``out[b, g, c]`` for boards ``idx``: counted cells by goal colour g and column c (§4.1).
+
+    Four interleaved accumulators (by column mod 4) keep neighbouring cells, which
+    mostly fall in the same bin, from waiting on each other's increments.
+    """
     h, w = boards.shape[1:]
-    acc = np.zeros(80, np.int64)
+    acc = np.zeros((4, 80), np.int64)
     for b in idx:
         acc[:] = 0
         for y in range(h):
+            brow = boards[b, y]
+            grow = goals[b, y]
             for x in range(w):
-                acc[((goals[b, y, x] >> 9) & 7) * 10 + table[boards[b, y, x]]] += 1
+                acc[x & 3, ((grow[x] >> 9) & 7) * 10 + table[brow[x]]] += 1
         for g in range(8):
             for col in range(9):
-                out[b, g, col] = acc[g * 10 + col]
+                k = g * 10 + col
+                out[b, g, col] = acc[0, k] + acc[1, k] + acc[2, k] + acc[3, k]
 
 
 @numba.njit(cache=True, nogil=True)
