@@ -8,14 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-try:
-    from sarl_marl.parallel_env import parallel_env
-except ImportError:  # pragma: no cover - until the env lands
-    parallel_env = None
+from sarl_marl.parallel_env import parallel_env
 
-pytestmark = pytest.mark.skipif(
-    parallel_env is None, reason="sarl_marl.parallel_env is not available yet"
-)
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "custom_side_effect.py"
 
 

@@ -45,16 +45,6 @@ class EnvRequest:
 EnvFactory = Callable[[EnvRequest], Any]
 
 
-def _vector_env_class():
-    try:
-        from sarl_marl.vector import SafeLifeVectorEnv
-    except ImportError as exc:  # pragma: no cover - depends on what has landed
-        raise ValueError(
-            "sarl_marl.vector.SafeLifeVectorEnv is not available; pass env_factory="
-        ) from exc
-    return SafeLifeVectorEnv
-
-
 def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
     """Keyword arguments of SafeLifeVectorEnv for a request (shaping only in training)."""
     rewards: dict[str, Any] = {a: ("task" if a == "task" else req.safe_reward) for a in req.agents}
@@ -83,11 +73,12 @@ def make_vector_env(req: EnvRequest):
     A fixed level list for evaluation is played level i in env i: the vector env deals
     fixed levels across its envs, so it gets one env per level.
     """
-    cls = _vector_env_class()
+    from sarl_marl.vector import SafeLifeVectorEnv  # the env's public class, imported lazily
+
     kwargs = vector_env_kwargs(req)
     if isinstance(req.levels, (list, tuple)) and not req.training:
         kwargs["num_envs"] = len(req.levels)
-    return cls(**kwargs)
+    return SafeLifeVectorEnv(**kwargs)
 
 
 def resolve_test_levels(cfg) -> list:
