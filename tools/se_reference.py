@@ -1,6 +1,6 @@
 """Black-box driver of the reference SafeLife 1.2.2 for side-effect checks.
 
-Runs under the *reference* interpreter (``/work/main/.ref/bin/python``), never imports
+Runs under the *reference* interpreter (``<repo>/.ref/bin/python``), never imports
 sarl_marl. Reads one request (a pickle of a dict) from the file named by argv[1] and
 writes the answer (a pickle) to argv[2]. Requests:
 
