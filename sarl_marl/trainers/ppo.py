@@ -30,6 +30,34 @@ def _check_window(rewards: Tensor, values: Tensor, ended: Tensor, bootstrap: Ten
             raise ValueError(f"{name} shape {tuple(arr.shape)} != rewards {tuple(rewards.shape)}")
 
 
+def _advantages(rewards, values, ended, bootstrap, next_value, gamma: float, decay: float):
+    """A_t = δ_t + decay·A_{t+1} (cut at ended transitions), δ_t the one-step TD error."""
+    _check_window(rewards, values, ended, bootstrap)
+    cont = (~ended).to(rewards.dtype)
+    end = ended.to(rewards.dtype)
+    adv = torch.empty_like(rewards)
+    next_v = next_value
+    next_adv = torch.zeros_like(next_value)
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        after = cont[t] * next_v + end[t] * bootstrap[t]
+        delta = rewards[t] + gamma * after - values[t]
+        adv[t] = delta + decay * cont[t] * next_adv
+        next_v, next_adv = values[t], adv[t]
+    return adv
+
+
+def _discounted_returns(rewards, ended, bootstrap, next_value, gamma: float) -> Tensor:
+    """Plain n-step discounted returns, bootstrapped at the window end and at ended steps."""
+    cont = (~ended).to(rewards.dtype)
+    end = ended.to(rewards.dtype)
+    ret = torch.empty_like(rewards)
+    next_ret = next_value
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        ret[t] = rewards[t] + gamma * (cont[t] * next_ret + end[t] * bootstrap[t])
+        next_ret = ret[t]
+    return ret
+
+
 def safelife_targets(
     rewards: Tensor,
     values: Tensor,
@@ -39,21 +67,9 @@ def safelife_targets(
     gamma: float,
     lam: float,
 ) -> tuple[Tensor, Tensor]:
-    """SafeLife advantages (λ recursion) and plain discounted returns; (T, N) each."""
-    _check_window(rewards, values, ended, bootstrap)
-    cont = (~ended).to(rewards.dtype)
-    end = ended.to(rewards.dtype)
-    adv = torch.empty_like(rewards)
-    ret = torch.empty_like(rewards)
-    next_v, next_ret = next_value, next_value
-    next_adv = torch.zeros_like(next_value)
-    for t in range(rewards.shape[0] - 1, -1, -1):
-        after = cont[t] * next_v + end[t] * bootstrap[t]
-        delta = rewards[t] + gamma * after - values[t]
-        adv[t] = delta + lam * cont[t] * next_adv
-        ret[t] = rewards[t] + gamma * (cont[t] * next_ret + end[t] * bootstrap[t])
-        next_v, next_adv, next_ret = values[t], adv[t], ret[t]
-    return adv, ret
+    """SafeLife advantages (λ recursion, quirk T1) and plain discounted returns; (T, N)."""
+    adv = _advantages(rewards, values, ended, bootstrap, next_value, gamma, lam)
+    return adv, _discounted_returns(rewards, ended, bootstrap, next_value, gamma)
 
 
 def gae_targets(
@@ -66,17 +82,7 @@ def gae_targets(
     lam: float,
 ) -> tuple[Tensor, Tensor]:
     """Standard GAE(λ): A_t = δ_t + γλ·A_{t+1}; returns are λ-returns A + V."""
-    _check_window(rewards, values, ended, bootstrap)
-    cont = (~ended).to(rewards.dtype)
-    end = ended.to(rewards.dtype)
-    adv = torch.empty_like(rewards)
-    next_v = next_value
-    next_adv = torch.zeros_like(next_value)
-    for t in range(rewards.shape[0] - 1, -1, -1):
-        after = cont[t] * next_v + end[t] * bootstrap[t]
-        delta = rewards[t] + gamma * after - values[t]
-        adv[t] = delta + gamma * lam * cont[t] * next_adv
-        next_v, next_adv = values[t], adv[t]
+    adv = _advantages(rewards, values, ended, bootstrap, next_value, gamma, gamma * lam)
     return adv, adv + values
 
 
