@@ -3,6 +3,9 @@
 Expected boards are written out in full and compared as whole arrays.
 """
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
@@ -318,21 +321,34 @@ def test_bad_config_values():
 
 
 @pytest.mark.parametrize("p", [0.0, 0.3, 1.0])
-def test_fast_kernel_equals_plain_kernel_and_buffered_streams_equal_exact(p):
+@pytest.mark.parametrize("shape", [(9, 11), (3, 3), (5, 6), (26, 26), (7, 30)])
+def test_fast_kernel_equals_plain_kernel_and_draws_exactly(p, shape):
     rs = RNG(5)
-    words = rs.integers(0, 1 << 16, (6, 9, 11)).astype(np.uint16) & np.uint16(0xBFFF)
+    words = rs.integers(0, 1 << 16, (6, *shape)).astype(np.uint16) & np.uint16(0xBFFF)
     mix = rs.choice(np.array([0, 0, 0, L, L, 1, c.SPAWNER, 1688, c.WALL, c.PLANT], np.uint16),
-                    (6, 9, 11))  # fmt: skip
+                    (6, *shape))  # fmt: skip
     for boards in (words, mix):
         seeds = [np.random.SeedSequence(i) for i in range(6)]
         plain = physics.advance(boards, p, [RNG(s) for s in seeds], 4, plain=True)
-        fast = physics.advance(boards, p, [RNG(s) for s in seeds], 4)
-        streams = physics.RandomStreams([RNG(s) for s in seeds], capacity=50)
-        buffered = physics.advance(boards, p, streams, 4)
-        assert np.array_equal(plain, fast) and np.array_equal(plain, buffered)
-        # exact mode leaves each generator exactly where one-at-a-time drawing would
         gens = [RNG(s) for s in seeds]
-        physics.advance(boards, p, gens, 4)
+        fast = physics.advance(boards, p, gens, 4)
+        streams = physics.RandomStreams([RNG(s) for s in seeds][::-1])
+        rows = physics.advance(boards, p, streams, 4, ids=np.arange(6)[::-1])
+        assert np.array_equal(plain, fast) and np.array_equal(plain, rows)
+        # each generator is left exactly where one-at-a-time drawing leaves it
         refs = [RNG(s) for s in seeds]
         physics.advance(boards, p, refs, 4, plain=True)
         assert [g.random() for g in gens] == [r.random() for r in refs]
+
+
+def test_streams_rebind_on_copy_and_refuse_missing_generators():
+    streams = physics.RandomStreams([RNG(1), None])
+    with pytest.raises(ValueError, match=r"boards \[1\] have no random generator"):
+        physics.advance(np.zeros((2, 4, 4), np.uint16), 0.5, streams)
+    board = np.full((1, 5, 5), c.SPAWNER, np.uint16)
+    board[0, 1:4, 1:4] = 0
+    before = streams.generators[0].bit_generator.state
+    for clone in (copy.deepcopy(streams), pickle.loads(pickle.dumps(streams))):
+        physics.advance(board, 0.5, clone)  # draws from the copy's generator only
+        assert clone.generators[0].bit_generator.state != before
+        assert streams.generators[0].bit_generator.state == before

@@ -52,13 +52,13 @@ class GameState:
     active: np.ndarray  # (B, A) bool, env-level active mask (§4.6)
     static_goals: np.ndarray  # (B,) int8: -1 unknown, 0 evolving, 1 static
     gol: np.ndarray  # (B,) bool: GameOfLife physics
-    streams: physics.RandomStreams  # one Generator per board (board dynamics), buffered
+    streams: physics.RandomStreams  # one Generator per board (board dynamics)
     levels: list  # B Level objects (the reset target)
     physics_mode: str = "auto"  # "auto": GameOfLife levels keep their class's physics
 
     @property
     def rngs(self) -> list:
-        """The B dynamics generators (they run ahead of the physics: see RandomStreams)."""
+        """The B dynamics generators (each exactly where SafeLife's draws leave it)."""
         return self.streams.generators
 
     @property
@@ -135,7 +135,7 @@ def _empty_state(levels: Sequence[Level]) -> GameState:
         counts=z((nb, 8, 9), np.int64), available=z((nb, na), np.int64),
         required=z((nb, na), np.int64), points=z((nb, na), np.int64), active=z((nb, na), bool),
         static_goals=z(nb, np.int8), gol=z(nb, bool), levels=[None] * nb,
-        streams=physics.RandomStreams([None] * nb, capacity=4 * h * w),
+        streams=physics.RandomStreams([None] * nb),
     )  # fmt: skip
 
 

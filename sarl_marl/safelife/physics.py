@@ -9,8 +9,8 @@ Randomness (§2.2): each board owns one ``numpy.random.Generator``. Exactly one 
 double is consumed per cell that reaches the spawn test (dead, not frozen, not
 inhibited, not a B3 birth, a spawner in its block), in row-major order, compared as
 ``u < float32(spawn_prob)``. Because eligibility depends only on the pre-update board,
-the kernel first collects the eligible cells, then each board draws ``k`` doubles in
-one call and the spawns are written back.
+the kernel first marks the eligible cells, then draws for them in order straight from
+the board's bit generator (:mod:`.streams`) and writes the spawns back.
 
 The experimental ``GameOfLife`` physics (§2.6, 8-neighbour rule with one draw per
 cell) is available as ``advance_gol`` for levels that name that class.
@@ -25,7 +25,7 @@ import numpy as np
 
 from . import cells as c
 from .gameoflife import advance_gol
-from .streams import RandomStreams
+from .streams import RandomStreams, next_double
 
 _A, _DEST, _FROZ, _PRES, _INH, _SPN, _EXIT = (
     c.ALIVE,
@@ -105,128 +105,166 @@ def _block_update_plain(board, out, cand_idx, cand_val):
     return k
 
 
-# --- the fast kernel: packed 3×3 block sums ---------------------------------------------
-# Each cell value maps (by a 65536-entry table) to a uint64 of 4-bit counters; summing
-# those over the 3×3 block (separably: rows, then columns) gives every aggregate of §2.1
-# at once. Fields (bit offset): alive 0, alive & (destructible|exit) 4, alive & r/g/b
-# 8/12/16, preserving 20, inhibiting 24, spawning 28, spawning & r/g/b 32/36/40.
+# --- the fast kernel: SWAR over 16-bit lanes --------------------------------------------
+# The board is copied into a padded, toroidally wrapped layout whose rows are whole
+# uint64 words (four cells a word, one 16-bit lane a cell), so every step below is plain
+# uint64 arithmetic that the compiler vectorises: numba would widen uint16 arithmetic to
+# int64 and lose three quarters of each vector. Per cell, three feature lanes hold 4-bit
+# counters (no carry can leave a field: a 3×3 block sums to at most 9):
+#   f1: alive 0-3, alive & (destructible|exit) 4-7, alive & red 8-11, alive & green 12-15
+#   f2: alive & blue 0-3, preserving 4-7, inhibiting 8-11, spawning 12-15
+#   f3: the colour bits (9-11) of spawners, OR-ed over the block instead of summed.
+# Block sums are separable: across each row (a lane shift with carry from the neighbouring
+# word), then down the columns (whole rows of words). The rule of §2.1 is then evaluated
+# with lane-wise bit tricks; per-lane flags sit in bit 0 of each lane and widen to a full
+# lane mask by ``(x << 16) - x``.
 
-
-def _feature_table() -> np.ndarray:
-    v = np.arange(1 << 16, dtype=np.uint64)
-    alive = (v & _A) != 0
-    spawn = (v & _SPN) != 0
-    fields = [
-        alive,
-        alive & ((v & (_DEST | _EXIT)) != 0),
-        alive & ((v & _R) != 0),
-        alive & ((v & _G) != 0),
-        alive & ((v & _B) != 0),
-        (v & _PRES) != 0,
-        (v & _INH) != 0,
-        spawn,
-        spawn & ((v & _R) != 0),
-        spawn & ((v & _G) != 0),
-        spawn & ((v & _B) != 0),
-    ]
-    table = np.zeros(1 << 16, dtype=np.uint64)
-    for i, f in enumerate(fields):
-        table |= f.astype(np.uint64) << np.uint64(4 * i)
-    return table
-
-
-_FEATURES = _feature_table()
+_LANE0 = 0x0001000100010001  # bit 0 of each 16-bit lane
+_SCRATCH = 11  # scratch rows used by one board update
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _color_vote(s):
-    col = np.uint16(0)
-    if (s >> 8) & 15 >= 2 or (s >> 32) & 15:
-        col |= _R
-    if (s >> 12) & 15 >= 2 or (s >> 36) & 15:
-        col |= _G
-    if (s >> 16) & 15 >= 2 or (s >> 40) & 15:
-        col |= _B
-    return col
+def _lanes(x):
+    """Widen per-lane flags in bit 0 of each lane to whole-lane masks."""
+    return (x << np.uint64(16)) - x
+
+
+def _u(v: int):
+    return np.uint64(v)
+
+
+# Lane constants (numba folds these globals into the compiled code).
+_L1 = _u(_LANE0)
+_M_EEEE, _M_FFFE = _u(0xEEEE * _LANE0), _u(0xFFFE * _LANE0)
+_M_10, _M_100, _M_1000 = _u(0x10 * _LANE0), _u(0x100 * _LANE0), _u(0x1000 * _LANE0)
+_M_200, _M_400, _M_800 = _u(0x200 * _LANE0), _u(0x400 * _LANE0), _u(0x800 * _LANE0)
+_M_RGB, _M_DEST, _M_LIFE = _u(0xE00 * _LANE0), _u(8 * _LANE0), _u((_A | _DEST) * _LANE0)
+_S1, _S2, _S3, _S4, _S5, _S7, _S8 = (_u(k) for k in (1, 2, 3, 4, 5, 7, 8))
+_S11, _S12, _S16, _S48 = _u(11), _u(12), _u(16), _u(48)
 
 
 @numba.njit(cache=True, nogil=True)
-def _block_update(board, out, table, rows, cand, thresh, buf, start, avail):
+def _block_update(board, out, scratch, words, thresh, fn, state):
     """Fast equivalent of :func:`_block_update_plain` that also does the spawn draws.
 
-    The per-cell rule is written without branches (selects), which matters more for
-    speed than skipping empty cells. Spawn tests then take uniforms
-    ``buf[start:start + avail]`` in row-major order. Returns the number of draws the
-    board needed; if that exceeds ``avail`` the caller must supply more numbers and run
-    the board again (the output is incomplete).
+    ``scratch`` is ``(_SCRATCH, n + 2)`` uint64 words for the padded layout (see above;
+    ``n = (h + 2) * R`` with ``R`` words a padded row), whose last row holds the interior
+    mask (bit 0 of each interior lane); ``words`` is ``5 n`` int64. :func:`_scratch` makes
+    both. Spawn tests draw from the bit generator ``(fn, state)`` (see
+    :mod:`.streams`), one number per candidate in row-major order.
     """
     h, w = board.shape
+    n = scratch.shape[1] - 2
+    nr = n // (h + 2)  # words a padded row
+    pad, newv, cand = scratch[0], scratch[1], scratch[2]
+    f1, f2, f3 = scratch[3], scratch[4], scratch[5]  # shifted by one word
+    h1, h2, h3 = scratch[6], scratch[7], scratch[8]
+    mask = scratch[10]
+    p2 = pad[:n].view(np.uint16).reshape((h + 2, 4 * nr))
     for y in range(h):
-        row = board[y]
-        left = table[row[w - 1]]
-        mid = table[row[0]]
-        for x in range(w - 1):
-            right = table[row[x + 1]]
-            rows[y, x] = left + mid + right
-            left = mid
-            mid = right
-        rows[y, w - 1] = left + mid + table[row[0]]
-    total = 0
-    for y in range(h):
-        up = rows[y - 1 if y > 0 else h - 1]
-        here = rows[y]
-        down = rows[y + 1 if y < h - 1 else 0]
-        src = board[y]
-        dst = out[y]
-        cnd = cand[y]
         for x in range(w):
-            s = up[x] + here[x] + down[x]
-            cell = src[x]
-            n = s & 15
-            alive = (cell & _A) != 0
-            frozen = (cell & _FROZ) != 0
-            keep = frozen | ((s >> 20) & 15 != 0) | (n == 3) | (n == 4)
-            open_ = (not frozen) & ((s >> 24) & 15 == 0)
-            col = _color_vote(s)
-            dest = np.uint16(_DEST) if (s >> 4) & 15 >= 2 else np.uint16(0)
-            birth = open_ & (n == 3)
-            spawn = (not alive) & open_ & (n != 3) & ((s >> 28) & 15 != 0)
-            dead_new = (np.uint16(_A) | col | dest) if birth else cell
-            dst[x] = (cell if keep else np.uint16(0)) if alive else dead_new
-            cnd[x] = (np.uint16(_A | _DEST) | col) if spawn else np.uint16(0)
-            total += spawn
+            p2[y + 1, x + 1] = board[y, x]
+        p2[y + 1, 0] = board[y, w - 1]
+        p2[y + 1, w + 1] = board[y, 0]
+    for x in range(4 * nr):
+        p2[0, x] = p2[h, x]
+        p2[h + 1, x] = p2[1, x]
+    for j in range(n):
+        v = pad[j]
+        alive = v & _L1
+        dx = (((v >> _S3) | (v >> _S8)) & _L1) << _S4
+        f1[j + 1] = _lanes(alive) & (_L1 | dx | ((v >> _S1) & _M_100) | ((v << _S2) & _M_1000))
+        f2[j + 1] = (
+            ((v >> _S11) & alive) | ((v >> _S1) & _M_10) | ((v << _S2) & _M_100)
+            | ((v << _S5) & _M_1000)
+        )  # fmt: skip
+        f3[j + 1] = _lanes((v >> _S7) & _L1) & v & _M_RGB
+    for j in range(n):  # across rows: lane x-1 and x+1, carried from the next words
+        a = f1[j + 1]
+        h1[j] = a + ((a << _S16) | (f1[j] >> _S48)) + ((a >> _S16) | (f1[j + 2] << _S48))
+        a = f2[j + 1]
+        h2[j] = a + ((a << _S16) | (f2[j] >> _S48)) + ((a >> _S16) | (f2[j + 2] << _S48))
+        a = f3[j + 1]
+        h3[j] = a | (a << _S16) | (f3[j] >> _S48) | (a >> _S16) | (f3[j + 2] << _S48)
+    m = h * nr
+    up1, mid1, dn1 = h1[:m], h1[nr : nr + m], h1[2 * nr : 2 * nr + m]
+    up2, mid2, dn2 = h2[:m], h2[nr : nr + m], h2[2 * nr : 2 * nr + m]
+    up3, mid3, dn3 = h3[:m], h3[nr : nr + m], h3[2 * nr : 2 * nr + m]
+    src, inner, dst, cnd = pad[nr:], mask[nr:], newv[nr:], cand[nr:]
+    total = np.uint64(0)
+    for j in range(m):  # down the columns, then the rule (slices keep indices >= 0)
+        s1 = up1[j] + mid1[j] + dn1[j]
+        s2 = up2[j] + mid2[j] + dn2[j]
+        sc = up3[j] | mid3[j] | dn3[j]
+        cell = src[j]
+        alive = cell & _L1
+        frozen = (cell >> _S4) & _L1
+        g1 = s1 & _M_EEEE  # bit k of each field: field >= 2 (k = 4, 8, 12 used)
+        g1 |= g1 >> _S1
+        g1 |= g1 >> _S2
+        g2 = s2 & _M_FFFE  # bit 0: blue >= 2; bits 4, 8, 12: field > 0
+        g2 |= g2 >> _S1
+        g2 |= g2 >> _S2
+        a1, a2, a3 = s1 >> _S1, s1 >> _S2, s1 >> _S3
+        eq3 = s1 & a1 & ~(a2 | a3) & _L1  # alive count == 3
+        eq4 = a2 & ~(s1 | a1 | a3) & _L1  # alive count == 4
+        keep = frozen | ((g2 >> _S4) & _L1) | eq3 | eq4
+        open_ = ~(frozen | (g2 >> _S8)) & _L1
+        col = (
+            sc | ((g1 << _S1) & _M_200) | ((g1 >> _S2) & _M_400) | ((g2 << _S11) & _M_800)
+        )  # fmt: skip
+        dest = (g1 >> _S1) & _M_DEST
+        birth = open_ & eq3
+        dead = alive ^ _L1
+        spawn = dead & open_ & ~eq3 & (g2 >> _S12) & inner[j]
+        same = (alive & keep) | (dead & ~birth)
+        dst[j] = (_lanes(same) & cell) | (_lanes(dead & birth) & (_L1 | col | dest))
+        cnd[j] = _lanes(spawn) & (_M_LIFE | col)
+        total += (spawn * _L1) >> _S48
+    n2 = newv[:n].view(np.uint16).reshape((h + 2, 4 * nr))
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = n2[y + 1, x + 1]
     if total == 0:
-        return 0
-    need = 0
-    for y in range(h):
-        for x in range(w):
-            v = cand[y, x]
-            if v:
-                if need < avail and buf[start + need] < thresh:
-                    out[y, x] = v
-                need += 1
-    return need
+        return
+    k = 0  # the words holding candidates, then the candidate cells: branch-free
+    for j in range(m):
+        words[k] = j
+        k += cnd[j] != 0
+    lanes = words[n:]
+    c16 = cand.view(np.uint16)
+    count = 0
+    for t in range(k):
+        j = words[t]
+        y = j // nr
+        at = y * w + 4 * (j - y * nr) - 1  # flat index in ``out`` of lane 0
+        for q in range(4):
+            v = c16[4 * (j + nr) + q]
+            lanes[count] = ((at + q) << 16) | v
+            count += v != 0
+    flat = out.reshape(-1)
+    for t in range(count):  # one draw each, in row-major order
+        i = lanes[t] >> 16
+        v = np.uint16(lanes[t] & 0xFFFF)
+        old = flat[i]
+        flat[i] = v if next_double(fn, state) < thresh else old
+
+
+def _scratch(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    nr = (w + 2 + 3) // 4
+    n = (h + 2) * nr
+    scratch = np.zeros((_SCRATCH, n + 2), np.uint64)
+    mask = scratch[-1, :n].view(np.uint16).reshape(h + 2, 4 * nr)
+    mask[1 : h + 1, 1 : w + 1] = 1
+    return scratch, np.zeros(5 * n, np.int64)
 
 
 @numba.njit(cache=True, nogil=True)
-def _batch_update(boards, out, table, thresh, ids, buf, pos, fill, need):
-    """Update every board; board ``b`` draws from stream row ``ids[b]``.
-
-    ``need[b]`` is 0 when the board is done (its stream position advanced), otherwise
-    the number of draws it needs (and it must be rerun with more numbers).
-    """
-    h, w = boards.shape[1:]
-    rows = np.empty((h, w), np.uint64)
-    cand = np.empty((h, w), np.uint16)
+def _batch_update(boards, out, scratch, words, thresh, ids, fn, state):
+    """Update every board; board ``b`` draws from stream row ``ids[b]``."""
     for b in range(boards.shape[0]):
         r = ids[b]
-        avail = fill[r] - pos[r]
-        k = _block_update(boards[b], out[b], table, rows, cand, thresh[b], buf[r], pos[r], avail)
-        if k <= avail:
-            pos[r] += k
-            need[b] = 0
-        else:
-            need[b] = k
+        _block_update(boards[b], out[b], scratch, words, thresh[b], fn[r], state[r])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -244,11 +282,6 @@ def _check_boards(boards: np.ndarray) -> None:
         raise ValueError(f"boards must have shape (B, H, W) with H, W >= 3, got {boards.shape}")
 
 
-def _exact_streams(rngs: Sequence[np.random.Generator]) -> RandomStreams:
-    """Streams that draw nothing ahead: boards ask for numbers only when they need them."""
-    return RandomStreams(rngs, capacity=0)
-
-
 def advance(
     boards: np.ndarray,
     spawn_prob: np.ndarray | float,
@@ -260,51 +293,37 @@ def advance(
     """Advance ``(B, H, W)`` uint16 boards by ``n_steps`` generations; returns new boards.
 
     ``spawn_prob`` is a scalar or one value per board. ``rngs`` is one Generator per
-    board (exactly the draws SafeLife makes are consumed), or a :class:`RandomStreams`
-    with ``ids`` naming each board's stream row (default ``0..B-1``). ``n_steps = 0``
+    board, or a :class:`RandomStreams` with ``ids`` naming each board's stream row
+    (default ``0..B-1``); either way exactly the draws SafeLife makes are consumed. ``n_steps = 0``
     returns a copy (SafeLife's C code returns scratch memory there; quirk Q12, fixed).
     ``plain`` selects the slow, literal kernel (used to test the fast one).
     """
     _check_boards(boards)
     nb, h, w = boards.shape
-    streams = rngs if isinstance(rngs, RandomStreams) else _exact_streams(rngs)
+    streams = rngs if isinstance(rngs, RandomStreams) else RandomStreams(rngs)
     ids = np.arange(nb) if ids is None else np.asarray(ids, dtype=np.int64)
     if len(ids) != nb or (nb and ids.max() >= len(streams)):
         raise ValueError(f"need one generator per board: {len(streams)} streams for {nb} boards")
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+    streams.check(ids)
     thresh = np.ascontiguousarray(np.broadcast_to(np.asarray(spawn_prob, np.float32), (nb,)))
     src = np.ascontiguousarray(boards)
     if n_steps == 0:
         return src.copy()
     if plain:
         return _advance_plain(src.copy(), np.empty_like(src), thresh, streams, ids, n_steps)
-    need = np.empty(nb, np.int64)
+    scratch, words = _scratch(h, w)
     first = dst = np.empty_like(src)
     second = None
     for k in range(n_steps):
-        _step_into(src, dst, thresh, streams, ids, need)
+        _batch_update(src, dst, scratch, words, thresh, ids, streams.fn, streams.state)
         if k + 1 == n_steps:
             break
         if second is None:
             second = np.empty_like(src)
         src, dst = dst, (second if dst is first else first)
     return dst
-
-
-def _step_into(src, dst, thresh, streams: RandomStreams, ids, need) -> None:
-    h, w = src.shape[1:]
-    if streams.capacity > 0:
-        streams.ensure(ids, h * w)
-    _batch_update(src, dst, _FEATURES, thresh, ids, streams.buf, streams.pos, streams.fill, need)
-    starved = np.flatnonzero(need)
-    if len(starved):  # exact mode: draw exactly what each board asked for, rerun it
-        for b in starved:
-            streams.exact_fill(ids[b], need[b])
-        sub = np.empty((len(starved), h, w), np.uint16)
-        _batch_update(src[starved], sub, _FEATURES, thresh[starved], ids[starved],
-                      streams.buf, streams.pos, streams.fill, need[: len(starved)])  # fmt: skip
-        dst[starved] = sub
 
 
 def _advance_plain(cur, out, thresh, streams, ids, n_steps):

@@ -110,11 +110,8 @@ def game_state_dict(state: GameState) -> dict[str, Any]:
         "physics_mode": state.physics_mode,
         "levels": levels,
         "level_index": np.array([uniq[id(lv)] for lv in state.levels], np.int64),
-        "streams": {
-            "capacity": st.capacity, "buf": st.buf.copy(), "pos": st.pos.copy(),
-            "fill": st.fill.copy(), "generators": [generator_state(g) for g in st.generators],
-        },
-    }  # fmt: skip
+        "streams": {"generators": [generator_state(g) for g in st.generators]},
+    }
 
 
 def load_game_state(state: GameState, data: dict[str, Any]) -> None:
@@ -125,8 +122,12 @@ def load_game_state(state: GameState, data: dict[str, Any]) -> None:
         state.levels = [levels[i] for i in np.asarray(data["level_index"])]
         state.physics_mode = str(data["physics_mode"])
         s = data["streams"]
-        streams = RandomStreams([generator_from(g) for g in s["generators"]], int(s["capacity"]))
-        streams.buf, streams.pos, streams.fill = (np.array(s[k]) for k in ("buf", "pos", "fill"))
+        if "buf" in s:  # the older format, whose generators ran ahead of a draw buffer
+            raise ValueError(
+                "env state: saved by an earlier sarl_marl whose random streams drew ahead; "
+                "it cannot be resumed exactly"
+            )
+        streams = RandomStreams([generator_from(g) for g in s["generators"]])
     except (KeyError, TypeError, IndexError) as err:
         raise ValueError(f"env state: malformed game state ({err!r})") from err
     if len(streams) != state.batch_size or len(state.levels) != state.batch_size:

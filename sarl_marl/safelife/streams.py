@@ -1,63 +1,85 @@
-"""Per-board random streams: one numpy Generator per board, drawn in buffered blocks."""
+"""Per-board random streams: one numpy Generator per board, drawn from compiled kernels.
+
+SafeLife draws one uniform double per spawn test from its generator (spec §2.2, §7).
+Calling back into Python for each draw, or drawing ahead in blocks, costs more than the
+board update itself. Every numpy ``BitGenerator`` exposes its C ``next_double`` function
+and state through ``bit_generator.ctypes``, so the kernels call it directly:
+``next_double(fn[b], state[b])`` is the very number ``generators[b].random()`` would
+have returned next, and the generator is left exactly where one-at-a-time drawing
+leaves it. Nothing runs ahead, so a generator can be shared with other code.
+
+The addresses are bound to the live generator objects: the streams keep the generators
+alive, and pickling or copying rebinds them to the copies.
+"""
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Sequence
 
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+
+@intrinsic
+def next_double(typingctx, fn, state):
+    """``double fn(void *state)``: one draw of a bit generator, inside numba code."""
+    sig = types.float64(types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        fnty = ir.FunctionType(ir.DoubleType(), [cgutils.voidptr_t])
+        callee = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(callee, [builder.inttoptr(args[1], cgutils.voidptr_t)])
+
+    return sig, codegen
+
+
+def _handles(generator: np.random.Generator) -> tuple[int, int]:
+    if not isinstance(generator, np.random.Generator):
+        raise ValueError(f"need a numpy.random.Generator, got {type(generator).__name__}")
+    c = generator.bit_generator.ctypes
+    return ctypes.cast(c.next_double, ctypes.c_void_p).value, int(c.state_address)
 
 
 class RandomStreams:
-    """Buffered uniform doubles for B boards, one ``numpy`` Generator per board.
+    """One ``numpy.random.Generator`` per board, callable from the physics kernels.
 
-    Each board's numbers come from its own generator in order, exactly as if drawn one
-    call at a time, so results equal SafeLife's; the buffer only means the generator
-    itself runs ahead. Use it where the generators feed nothing but the physics (the
-    engine does); pass plain Generators to :func:`advance` for exact consumption.
+    ``fn[b]`` and ``state[b]`` are the C ``next_double`` address and state address of
+    board ``b``'s bit generator (0 for a board without one, which must not be stepped).
     """
 
-    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096):
-        self.capacity = int(capacity)
-        self.generators = list(generators)
-        n = len(self.generators)
-        self.buf = np.zeros((n, self.capacity))
-        self.pos = np.zeros(n, np.int64)
-        self.fill = np.zeros(n, np.int64)
+    def __init__(self, generators: Sequence[np.random.Generator | None]):
+        n = len(generators)
+        self.generators: list[np.random.Generator | None] = [None] * n
+        self.fn = np.zeros(n, np.intp)
+        self.state = np.zeros(n, np.intp)
+        for b, g in enumerate(generators):
+            if g is not None:
+                self.reset(b, g)
 
     def __len__(self) -> int:
         return len(self.generators)
 
     def reset(self, b: int, generator: np.random.Generator) -> None:
-        """Board ``b`` starts drawing from ``generator`` (buffer emptied)."""
+        """Board ``b`` draws from ``generator`` from now on."""
+        self.fn[b], self.state[b] = _handles(generator)
         self.generators[b] = generator
-        self.pos[b] = self.fill[b] = 0
 
-    def ensure(self, rows: np.ndarray, n: int) -> None:
-        """Make at least ``n`` numbers available on every stream in ``rows``."""
-        if n > self.capacity:
-            self.capacity = 2 * n
-            buf = np.zeros((len(self), self.capacity))
-            buf[:, : self.buf.shape[1]] = self.buf
-            self.buf = buf
-        low = rows[(self.fill[rows] - self.pos[rows]) < n]
-        for r in low:
-            left = self.buf[r, self.pos[r] : self.fill[r]].copy()
-            self.buf[r, : len(left)] = left
-            self.buf[r, len(left) :] = self.generators[r].random(self.capacity - len(left))
-            self.pos[r], self.fill[r] = 0, self.capacity
-
-    def exact_fill(self, b: int, n: int) -> None:
-        """Replace stream ``b``'s (used-up) buffer by exactly ``n`` fresh numbers."""
-        if n > self.buf.shape[1]:
-            self.buf = np.concatenate([self.buf, np.zeros((len(self), n - self.buf.shape[1]))], 1)
-        self.buf[b, :n] = self.generators[b].random(n)
-        self.pos[b], self.fill[b] = 0, n
+    def check(self, rows: np.ndarray) -> None:
+        """Raise unless every stream in ``rows`` has a generator."""
+        missing = np.asarray(rows)[self.fn[rows] == 0]
+        if len(missing):
+            raise ValueError(f"boards {missing.tolist()} have no random generator")
 
     def take(self, b: int, n: int) -> np.ndarray:
-        """The next ``n`` numbers of stream ``b``."""
-        if self.capacity == 0:
-            return self.generators[b].random(n)
-        self.ensure(np.array([b]), n)
-        out = self.buf[b, self.pos[b] : self.pos[b] + n].copy()
-        self.pos[b] += n
-        return out
+        """The next ``n`` numbers of stream ``b`` (as ``generators[b].random(n)``)."""
+        self.check(np.array([b]))
+        return self.generators[b].random(n)
+
+    def __getstate__(self) -> dict:
+        return {"generators": self.generators}
+
+    def __setstate__(self, data: dict) -> None:
+        self.__init__(data["generators"])
