@@ -119,11 +119,10 @@ def _type_weights(weights: Mapping[str, float]) -> np.ndarray:
 
 def _make_measure(lut: np.ndarray | None, ignore_reward_cells: bool):
     def measure(snap: Snapshot, base: Snapshot) -> np.ndarray:
-        changed = impact.changed_cells(
-            snap.board, base.board, snap.exit_mask, snap.goals, ignore_reward_cells
-        )
+        args = (snap.board, base.board, snap.exit_mask, snap.goals, ignore_reward_cells)
         if lut is None:
-            return changed.sum(axis=(1, 2)).astype(np.float64)
+            return impact.impact_count(*args).astype(np.float64)
+        changed = impact.changed_cells(*args)
         wt = np.maximum(lut[snap.board], lut[base.board])
         return (changed * wt).sum(axis=(1, 2))
 
@@ -211,7 +210,16 @@ class Baseline:
             raise ValueError(
                 f"need boards (B, H, W) and agent_locs (B, A, 2): {self.board.shape}, {self.agent_locs.shape}"
             )
-        self.rngs: list[np.random.Generator | None] = [None] * self.board.shape[0]
+        self.streams = physics.RandomStreams([None] * self.board.shape[0])
+
+    @property
+    def rngs(self) -> list[np.random.Generator | None]:
+        """The baseline boards' dynamics generators."""
+        return self.streams.generators
+
+    @rngs.setter
+    def rngs(self, generators) -> None:
+        self.streams = physics.RandomStreams(generators)
 
     def reset(self, idx, snapshot_boards: np.ndarray, seeds=None, agent_locs=None) -> None:
         idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
@@ -227,14 +235,15 @@ class Baseline:
             if seeds is None or len(seeds) != len(idx):
                 raise ValueError("the inaction baseline needs one seed per reset board")
             for b, s in zip(idx, seeds, strict=True):
-                self.rngs[b] = s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
+                g = s if isinstance(s, np.random.Generator) else np.random.default_rng(s)
+                self.streams.reset(b, g)
 
     def advance(self, state) -> None:
         if self.kind != "inaction":
             return
         if any(g is None for g in self.rngs):
             raise ValueError("reset every board before advancing the inaction baseline")
-        self.board[:] = physics.advance(self.board, state.spawn_prob, self.rngs)
+        self.board[:] = physics.advance(self.board, state.spawn_prob, self.streams)
 
     def snapshot(self, state) -> Snapshot:
         return Snapshot(

@@ -259,6 +259,25 @@ def test_observation_recentres_and_moves_exit_to_edge():
     assert planes[0, 0, :, :, 0].tolist() == [[0, 0, 0], [0, 1, 0], [0, 0, 0]]
 
 
+@pytest.mark.parametrize("nc", [3, 8, 9, 12, 15, 16, 19])
+def test_plane_observations_equal_bits_of_the_word_view(levels_dir, nc):
+    """Every channel layout (the 8-byte-store path for 9..16 channels, the byte path
+    otherwise) equals the bits of the raw word view, exits included."""
+    lv = load_levels(levels_dir / "append-spawn.npz")[:6]
+    st = engine.init_state(lv, list(range(6)))
+    for _ in range(3):
+        engine.step(st, RNG(1).integers(0, 9, (6, 1)))
+    channels = tuple(RNG(nc).choice(32, nc, replace=False).tolist())
+    for view in [(25, 25), (15, 15), (3, 5)]:
+        words = observe(st, view_shape=view, channels=None, remove_white_goals=False)
+        want = ((words[..., None] >> np.array(channels, np.uint32)) & 1).astype(np.uint8)
+        got = observe(st, view_shape=view, channels=channels, remove_white_goals=False)
+        np.testing.assert_array_equal(got, want)
+        strided = np.zeros((*want.shape[:-1], nc + 1), np.uint8)[..., :nc]  # not contiguous
+        observe(st, view_shape=view, channels=channels, remove_white_goals=False, out=strided)
+        np.testing.assert_array_equal(strided, want)
+
+
 # --- level files and bad input ----------------------------------------------------------
 
 

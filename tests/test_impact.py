@@ -111,3 +111,16 @@ def test_matches_reference_wrapper_step_by_step(levels_dir):
         ]
         np.testing.assert_array_equal(ours, out["penalties"])
         assert np.abs(out["penalties"]).sum() > 0  # the trajectory did have effects
+
+
+def test_fused_impact_count_equals_changed_cells_sum():
+    rng = np.random.default_rng(0)
+    vals = np.array([0, c.LIFE, c.ALIVE | c.COLOR_R, c.ALIVE | c.COLOR_R | c.DESTRUCTIBLE, c.WALL,
+                     c.AGENT, c.SPAWNER, c.ALIVE | c.COLOR_G, c.ALIVE | c.COLOR_B], np.uint16)  # fmt: skip
+    for _ in range(50):
+        a, b = rng.choice(vals, (2, 3, 7, 9))
+        ex = rng.random((3, 7, 9)) < 0.1
+        goals = (rng.integers(0, 8, (3, 7, 9)) << 9).astype(np.uint16)
+        for ignore in (False, True):
+            want = changed_cells(a, b, ex, goals, ignore).sum(axis=(1, 2))
+            np.testing.assert_array_equal(impact_count(a, b, ex, goals, ignore), want)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from . import cells as c
@@ -64,9 +65,39 @@ def changed_cells(
     return changed
 
 
+@numba.njit(cache=True, nogil=True)
+def _count(board, baseline, exit_mask, goals, ignore, out):
+    """:func:`changed_cells` summed per board, in one pass without temporaries."""
+    nb, h, w = board.shape
+    for b in range(nb):
+        n = 0
+        for y in range(h):
+            for x in range(w):
+                ref = baseline[b, y, x] & _KEEP
+                cur = board[b, y, x] & _KEEP
+                hit = (cur != ref) & (not exit_mask[b, y, x])
+                if ignore:
+                    lost_red = ((ref & _RED_ALIVE) == _RED_ALIVE) & ((cur & _RED_ALIVE) != _RED_ALIVE)
+                    blue = ((goals[b, y, x] >> c.COLOR_SHIFT) & 7) == _BLUE
+                    hit &= not (lost_red | (blue & ((cur & _RED_ALIVE) == c.ALIVE)))
+                n += hit
+        out[b] = n
+
+
 def impact_count(board, baseline, exit_mask, goals=None, ignore_reward_cells=False) -> np.ndarray:
     """``(B,)`` int64 impact (number of effect cells) per board."""
-    return changed_cells(board, baseline, exit_mask, goals, ignore_reward_cells).sum(axis=(1, 2))
+    board = np.asarray(board)
+    if (
+        board.dtype != np.uint16 or board.ndim != 3 or np.shape(baseline) != board.shape
+        or np.shape(exit_mask) != board.shape
+        or (ignore_reward_cells and np.shape(goals) != board.shape)
+    ):  # fmt: skip
+        return changed_cells(board, baseline, exit_mask, goals, ignore_reward_cells).sum(axis=(1, 2))
+    out = np.empty(len(board), np.int64)
+    goals = board if goals is None or not ignore_reward_cells else np.asarray(goals, np.uint16)
+    _count(board, np.asarray(baseline, np.uint16), np.asarray(exit_mask, bool), goals,
+           bool(ignore_reward_cells), out)  # fmt: skip
+    return out
 
 
 class ImpactPenalty:
@@ -93,7 +124,12 @@ class ImpactPenalty:
         self.ignore_reward_cells = bool(ignore_reward_cells)
         self.baseline = np.zeros((num_boards, *shape), dtype=np.uint16)
         self.last = np.zeros(num_boards, dtype=np.int64)
-        self.rngs: list[np.random.Generator | None] = [None] * num_boards
+        self.streams = physics.RandomStreams([None] * num_boards)
+
+    @property
+    def rngs(self) -> list[np.random.Generator | None]:
+        """The inaction baselines' dynamics generators."""
+        return self.streams.generators
 
     def reset(
         self, idx, boards: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
@@ -108,7 +144,7 @@ class ImpactPenalty:
             if rngs is None or len(rngs) != len(idx):
                 raise ValueError("the inaction baseline needs one Generator per reset board")
             for b, g in zip(idx, rngs, strict=True):
-                self.rngs[b] = g
+                self.streams.reset(b, g)
         self.baseline[idx] = boards
         self.last[idx] = 0
 
@@ -117,7 +153,7 @@ class ImpactPenalty:
         if self.kind == "inaction":
             if any(g is None for g in self.rngs):
                 raise ValueError("reset every board before stepping the inaction baseline")
-            self.baseline[:] = physics.advance(self.baseline, spawn_prob, self.rngs)
+            self.baseline[:] = physics.advance(self.baseline, spawn_prob, self.streams)
 
     def step(self, boards, exit_mask, goals=None, spawn_prob=0.3) -> np.ndarray:
         self.advance_baseline(spawn_prob)

@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from . import cells as c
+from ._intrinsics import store_u64
 
 #: SafeLife env default: bits 0..15 then the goal colours 25..27 (19 channels), §5.3.
 DEFAULT_CHANNELS: tuple[int, ...] = tuple(range(16)) + (25, 26, 27)
@@ -88,6 +89,53 @@ def _planes(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out):
                     out[b, a, vy, vx, k] = lb[k] | lg[k]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _put(flat, off, w0, w1, last_at, sr, sl):
+    """A pixel of 9..16 bytes at ``flat[off:]``, given as words ``w0``, ``w1``."""
+    store_u64(flat, off, w0)
+    store_u64(flat, off + last_at, ((w0 >> sr) | (w1 << sl)) if sr else w1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out):
+    """:func:`_planes` for 9..16 channels, tables as two uint64 words (8 channels each).
+
+    A pixel is two 8-byte stores, the second ending exactly at its last byte (they
+    overlap when there are fewer than 16 channels), so no store reaches another pixel.
+    """
+    nb, bh, bw = board.shape
+    na, vh, vw, nc = out.shape[1:5]
+    sr = np.uint64(8 * (nc % 8))
+    sl = np.uint64(64 - 8 * (nc % 8))
+    last_at = nc - 8
+    flat = out.reshape(-1)
+    ys = np.empty(vh, np.int64)
+    xs = np.empty(vw, np.int64)
+    for b in range(nb):
+        for a in range(na):
+            y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
+            _view_index(y0, x0, vh, vw, bh, bw, ys, xs)
+            start = off = (b * na + a) * vh * vw * nc
+            for i in range(vh):
+                brow = board[b, ys[i]]
+                grow = goals[b, ys[i]]
+                for j in range(vw):
+                    v = brow[xs[j]]
+                    g = (grow[xs[j]] >> 9) & 7
+                    w0 = lut_board[v, 0] | lut_goal[g, 0]
+                    w1 = lut_board[v, 1] | lut_goal[g, 1]
+                    _put(flat, off, w0, w1, last_at, sr, sl)
+                    off += nc
+            for e in range(n_exits[b]):
+                ey, ex = exit_locs[b, e, 0], exit_locs[b, e, 1]
+                vy, vx = _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw)
+                v = board[b, ey, ex]
+                g = (goals[b, ey, ex] >> 9) & 7
+                w0 = lut_board[v, 0] | lut_goal[g, 0]
+                w1 = lut_board[v, 1] | lut_goal[g, 1]
+                _put(flat, start + (vy * vw + vx) * nc, w0, w1, last_at, sr, sl)
+
+
 def _goal_words(remove_white_goals: bool) -> np.ndarray:
     """Word bits contributed by each goal colour index (colour bits moved to 25..27)."""
     words = (np.arange(8, dtype=np.uint32) << (c.COLOR_SHIFT + 16)).astype(np.uint32)
@@ -97,13 +145,16 @@ def _goal_words(remove_white_goals: bool) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _plane_tables(channels: tuple[int, ...], remove_white_goals: bool):
+def _plane_tables(channels: tuple[int, ...], remove_white_goals: bool, wide: bool):
+    """Plane bytes of every cell value and goal colour; ``wide``: as uint64 words."""
     ch = np.asarray(channels, dtype=np.uint32)
     cellv = np.arange(1 << 16, dtype=np.uint32)[:, None]
-    lut_board = ((cellv >> ch) & 1).astype(np.uint8)
     goal = _goal_words(remove_white_goals)[:, None]
-    lut_goal = ((goal >> ch) & 1).astype(np.uint8)
-    return lut_board, lut_goal
+    tables = [((cellv >> ch) & 1).astype(np.uint8), ((goal >> ch) & 1).astype(np.uint8)]
+    if wide:  # pad each row to whole words (zeros), read as uint64
+        nbytes = -(-len(ch) // 8) * 8
+        tables = [np.pad(t, ((0, 0), (0, nbytes - t.shape[1]))).view(np.uint64) for t in tables]
+    return tuple(tables)
 
 
 def check_view(view_shape: Sequence[int], channels: Sequence[int] | None) -> None:
@@ -139,5 +190,7 @@ def observe(
         out = np.empty(shape, np.uint8)
     elif out.shape != shape or out.dtype != np.uint8:
         raise ValueError(f"out must be a uint8 array of shape {shape}, got {out.dtype} {out.shape}")
-    _planes(*args, *_plane_tables(tuple(int(x) for x in channels), remove_white_goals), out)
+    wide = 9 <= len(channels) <= 16 and out.flags.c_contiguous
+    tables = _plane_tables(tuple(int(x) for x in channels), remove_white_goals, wide)
+    (_planes_wide if wide else _planes)(*args, *tables, out)
     return out

@@ -24,8 +24,9 @@ import numba
 import numpy as np
 
 from . import cells as c
+from ._intrinsics import next_double
 from .gameoflife import advance_gol
-from .streams import RandomStreams, next_double
+from .streams import RandomStreams
 
 _A, _DEST, _FROZ, _PRES, _INH, _SPN, _EXIT = (
     c.ALIVE,

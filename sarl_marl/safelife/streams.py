@@ -4,7 +4,7 @@ SafeLife draws one uniform double per spawn test from its generator (spec §2.2,
 Calling back into Python for each draw, or drawing ahead in blocks, costs more than the
 board update itself. Every numpy ``BitGenerator`` exposes its C ``next_double`` function
 and state through ``bit_generator.ctypes``, so the kernels call it directly:
-``next_double(fn[b], state[b])`` is the very number ``generators[b].random()`` would
+``_intrinsics.next_double(fn[b], state[b])`` is the very number ``generators[b].random()`` would
 have returned next, and the generator is left exactly where one-at-a-time drawing
 leaves it. Nothing runs ahead, so a generator can be shared with other code.
 
@@ -18,22 +18,6 @@ import ctypes
 from collections.abc import Sequence
 
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
-
-
-@intrinsic
-def next_double(typingctx, fn, state):
-    """``double fn(void *state)``: one draw of a bit generator, inside numba code."""
-    sig = types.float64(types.intp, types.intp)
-
-    def codegen(context, builder, signature, args):
-        fnty = ir.FunctionType(ir.DoubleType(), [cgutils.voidptr_t])
-        callee = builder.inttoptr(args[0], fnty.as_pointer())
-        return builder.call(callee, [builder.inttoptr(args[1], cgutils.voidptr_t)])
-
-    return sig, codegen
 
 
 def _handles(generator: np.random.Generator) -> tuple[int, int]:
