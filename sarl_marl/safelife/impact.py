@@ -77,9 +77,10 @@ def _count(board, baseline, exit_mask, goals, ignore, out):
                 cur = board[b, y, x] & _KEEP
                 hit = (cur != ref) & (not exit_mask[b, y, x])
                 if ignore:
-                    lost_red = ((ref & _RED_ALIVE) == _RED_ALIVE) & ((cur & _RED_ALIVE) != _RED_ALIVE)
+                    was_red = (ref & _RED_ALIVE) == _RED_ALIVE
+                    is_red = (cur & _RED_ALIVE) == _RED_ALIVE
                     blue = ((goals[b, y, x] >> c.COLOR_SHIFT) & 7) == _BLUE
-                    hit &= not (lost_red | (blue & ((cur & _RED_ALIVE) == c.ALIVE)))
+                    hit &= not ((was_red & (not is_red)) | (blue & ((cur & _RED_ALIVE) == c.ALIVE)))
                 n += hit
         out[b] = n
 
@@ -92,7 +93,8 @@ def impact_count(board, baseline, exit_mask, goals=None, ignore_reward_cells=Fal
         or np.shape(exit_mask) != board.shape
         or (ignore_reward_cells and np.shape(goals) != board.shape)
     ):  # fmt: skip
-        return changed_cells(board, baseline, exit_mask, goals, ignore_reward_cells).sum(axis=(1, 2))
+        changed = changed_cells(board, baseline, exit_mask, goals, ignore_reward_cells)
+        return changed.sum(axis=(1, 2))
     out = np.empty(len(board), np.int64)
     goals = board if goals is None or not ignore_reward_cells else np.asarray(goals, np.uint16)
     _count(board, np.asarray(baseline, np.uint16), np.asarray(exit_mask, bool), goals,
