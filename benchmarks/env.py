@@ -12,7 +12,8 @@ same 25×25 view and the same 15 training channels; the reference is SafeLife 1.
 each with the episodic side-effect score off and on (the reference computes it at
 episode end too). Our envs also compute the safe agent's per-step impact reward against
 the inaction baseline, which the reference does not. One core; absolute numbers on a
-shared machine are noisy, the ratios are the point.
+shared machine are noisy, the ratios are the point: each side is measured twice (the
+reference before and after ours) and the better run is kept.
 """
 
 from __future__ import annotations
@@ -115,16 +116,24 @@ def main(argv=None) -> None:
         os.environ.get("SAFELIFE_LEVELS", REPO.parent / "shared/levels/safelife-v1.0")
     )
     path = str(levels_dir / f"{args.task}.npz")
-    ref = reference(path, args.steps)
+    # Noise on a shared machine only ever slows a run down, so each side is measured twice,
+    # the reference before and after ours, and the better of the two is kept.
+    refs = [reference(path, args.steps)]
+    ours = {
+        se: [max(parallel_rate(path, args.steps, se) for _ in range(2)),
+             max(vector_rate(path, args.vec_steps, se) for _ in range(2))]
+        for se in (False, True)
+    }  # fmt: skip
+    refs.append(reference(path, args.steps))
+    ref = None if refs[0] is None else {se: max(r[se] for r in refs) for se in (False, True)}
     print(f"task {args.task}: agent-steps/s, random actions, 25x25x15 view, one core")
     print(f"{'env':<34}{'side effects':>14}{'ours':>12}{'reference':>12}{'ratio':>9}")
+    names = [("SafeLifeParallelEnv (2 agents)", 1.0), ("SafeLifeVectorEnv N=64 x 2", 20.0)]
     for se in (False, True):
-        rows = [("SafeLifeParallelEnv (2 agents)", parallel_rate(path, args.steps, se), 1.0),
-                ("SafeLifeVectorEnv N=64 x 2", vector_rate(path, args.vec_steps, se), 20.0)]  # fmt: skip
-        for name, ours, target in rows:
+        for (name, target), val in zip(names, ours[se], strict=True):
             r = ref[se] if ref else float("nan")
-            print(f"{name:<34}{'on' if se else 'off':>14}{ours:>12.0f}{r:>12.0f}"
-                  f"{ours / r:>8.1f}x  (target {target:g}x)")  # fmt: skip
+            print(f"{name:<34}{'on' if se else 'off':>14}{val:>12.0f}{r:>12.0f}"
+                  f"{val / r:>8.1f}x  (target {target:g}x)")  # fmt: skip
     if ref is None:
         print("(reference venv not found: set SAFELIFE_REF or build .ref)")
 

@@ -18,6 +18,7 @@ cell) is available as ``advance_gol`` for levels that name that class.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 
 import numba
@@ -251,7 +252,18 @@ def _block_update(board, out, scratch, words, thresh, fn, state):
         flat[i] = v if next_double(fn, state) < thresh else old
 
 
+_local = threading.local()
+
+
 def _scratch(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scratch for boards of ``h × w`` (made once per thread and shape; see _block_update)."""
+    cache = _local.__dict__.setdefault("scratch", {})
+    if (h, w) not in cache:
+        cache[(h, w)] = _new_scratch(h, w)
+    return cache[(h, w)]
+
+
+def _new_scratch(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
     nr = (w + 2 + 3) // 4
     n = (h + 2) * nr
     scratch = np.zeros((_SCRATCH, n + 2), np.uint64)
@@ -302,13 +314,22 @@ def advance(
     _check_boards(boards)
     nb, h, w = boards.shape
     streams = rngs if isinstance(rngs, RandomStreams) else RandomStreams(rngs)
-    ids = np.arange(nb) if ids is None else np.asarray(ids, dtype=np.int64)
-    if len(ids) != nb or (nb and ids.max() >= len(streams)):
-        raise ValueError(f"need one generator per board: {len(streams)} streams for {nb} boards")
+    if ids is None:
+        if nb > len(streams):
+            raise ValueError(f"need one generator per board: {len(streams)} for {nb} boards")
+        ids = np.arange(nb)
+        streams.check(slice(0, nb))
+    else:
+        ids = np.asarray(ids, dtype=np.int64)
+        if len(ids) != nb or (nb and not 0 <= ids.min() <= ids.max() < len(streams)):
+            raise ValueError(f"need one stream row in 0..{len(streams) - 1} per board, got {ids}")
+        streams.check(ids)
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
-    streams.check(ids)
-    thresh = np.ascontiguousarray(np.broadcast_to(np.asarray(spawn_prob, np.float32), (nb,)))
+    if isinstance(spawn_prob, np.ndarray) and spawn_prob.shape == (nb,):
+        thresh = spawn_prob.astype(np.float32)
+    else:
+        thresh = np.ascontiguousarray(np.broadcast_to(np.asarray(spawn_prob, np.float32), (nb,)))
     src = np.ascontiguousarray(boards)
     if n_steps == 0:
         return src.copy()

@@ -51,11 +51,13 @@ class RandomStreams:
         self.fn[b], self.state[b] = _handles(generator)
         self.generators[b] = generator
 
-    def check(self, rows: np.ndarray) -> None:
-        """Raise unless every stream in ``rows`` has a generator."""
-        missing = np.asarray(rows)[self.fn[rows] == 0]
-        if len(missing):
-            raise ValueError(f"boards {missing.tolist()} have no random generator")
+    def check(self, rows: np.ndarray | slice) -> None:
+        """Raise unless every stream in ``rows`` (indices or a slice) has a generator."""
+        if self.fn[rows].all():
+            return
+        index = np.arange(len(self))[rows]
+        missing = index[self.fn[index] == 0]
+        raise ValueError(f"boards {missing.tolist()} have no random generator")
 
     def take(self, b: int, n: int) -> np.ndarray:
         """The next ``n`` numbers of stream ``b`` (as ``generators[b].random(n)``)."""
