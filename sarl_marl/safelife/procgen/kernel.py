@@ -21,7 +21,7 @@ VIOL = 4
 SUCCESS, MAX_ITER = 0, 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _rule(alive_prev, cnt_prev, frozen, alive0):
     """Aliveness of a cell one generation after a layer (simplified rule)."""
     if frozen:
@@ -31,7 +31,7 @@ def _rule(alive_prev, cnt_prev, frozen, alive0):
     return 1 if cnt_prev == 3 else 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _cell_state(alive, cnt, frozen, osc_ok, i):
     """Violations of cell ``i`` (period not closed, +1 if it oscillates without the OSC
     bit) times 2, plus 1 if it oscillates. Frozen cells have neither."""
@@ -50,7 +50,7 @@ def _cell_state(alive, cnt, frozen, osc_ok, i):
     return 2 * v + osc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _set_add(items, pos, n, i):
     if pos[i] < 0:
         items[n] = i
@@ -59,7 +59,7 @@ def _set_add(items, pos, n, i):
     return n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _set_remove(items, pos, n, i):
     k = pos[i]
     if k >= 0:
@@ -71,7 +71,7 @@ def _set_remove(items, pos, n, i):
     return n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _set_alive(alive, cnt, nb, t, i, new, log, n_log):
     """Set aliveness of cell ``i`` in layer ``t``, update live counts, log the change."""
     if alive[t, i] == new:
@@ -85,7 +85,7 @@ def _set_alive(alive, cnt, nb, t, i, new, log, n_log):
     return n_log + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _set_cell(alive, cnt, frozen, nb, squares, i, kind, log):
     """Change layer-0 cell ``i`` to ``kind`` and propagate through the layers.
 
@@ -105,7 +105,7 @@ def _set_cell(alive, cnt, frozen, nb, squares, i, kind, log):
     return n_log
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _undo(alive, cnt, nb, log, n_log):
     for k in range(n_log - 1, -1, -1):
         t, i = log[k, 0], log[k, 1]
@@ -116,7 +116,7 @@ def _undo(alive, cnt, nb, log, n_log):
             cnt[t, nb[i, j]] += d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _affected(i, log, n_log, p, nb, stamp, cur, aff):
     """Cells whose state can differ after a change at ``i`` with undo log ``log``.
 
@@ -152,7 +152,7 @@ def square_table(h: int, w: int, r: int) -> np.ndarray:
     return (yy * w + xx).reshape(h * w, -1).astype(np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _init_layers(kinds, p, nb, log):
     n = kinds.shape[0]
     frozen = np.empty(n, np.uint8)
@@ -169,7 +169,7 @@ def _init_layers(kinds, p, nb, log):
     return frozen, alive, cnt
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _score(alive, cnt, frozen, osc_ok, state, aff, n_aff):
     """(ΔV, ΔO) over the affected cells against their cached states."""
     dv = 0

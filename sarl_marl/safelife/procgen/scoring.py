@@ -15,7 +15,7 @@ import numpy as np
 from .kernel import _affected, _rule, _score, _set_cell, _undo
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, out):
     """Absolute penalty of each kind for this iteration (empty: fill-dependent)."""
     t = n_fill / fill_target if fill_target > 0 else np.inf
@@ -29,7 +29,7 @@ def _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, out):
         out[k] = pen_lo[k] + (pen_hi[k] - pen_lo[k]) * n_kind[k] / (n_fill + 1.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _draw(energy, n, temperature, rng):
     """Index drawn with probability ∝ exp(−E/T) (shifted by the minimum for stability)."""
     e_min = energy[0]
@@ -48,7 +48,7 @@ def _draw(energy, n, temperature, rng):
     return n - 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _score_generic(alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, stamp, cur, aff):
     """(ΔV, ΔO) of changing cell ``i`` to kind ``k``: apply in place, score, undo."""
     p = alive.shape[0]
@@ -61,7 +61,7 @@ def _score_generic(alive, cnt, frozen, osc_ok, state, nb, squares, i, k, log, st
     return dv, do
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _score_p1(alive, cnt, frozen, state, nb, i, k):
     """(ΔV, 0) of changing cell ``i`` to kind ``k`` for period 1, without writing."""
     a_new = k & 1
@@ -100,7 +100,7 @@ def boltzmann_table(period: int, temperature: float, osc_bonus: float) -> np.nda
     return np.exp(expo)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _kind_factors(pen, ek, temperature):
     """``ek[k] = exp(−(pen[k] − min pen)/T)``: the penalty factor of each kind."""
     p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
@@ -108,7 +108,7 @@ def _kind_factors(pen, ek, temperature):
         ek[k] = np.exp(-(pen[k] - p_min) / temperature)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _draw_weights(w, n, total, rng):
     """Index drawn with probability ``w[j] / total`` (``total`` = the sum of ``w[:n]``)."""
     u = rng.random() * total
@@ -120,7 +120,7 @@ def _draw_weights(w, n, total, rng):
     return n - 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _p2_weights(cand_dv, cand_do, tab, dv_off, do_off, i, k0, out):
     """``out[i, k] = tab[ΔV, ΔO]`` of cell ``i``'s alternative kinds (−1: off the table)."""
     for k in range(4):
@@ -134,7 +134,7 @@ def _p2_weights(cand_dv, cand_do, tab, dv_off, do_off, i, k0, out):
             out[i, k] = tab[a, b]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, ek, rng):
     """Like :func:`_draw` from the precomputed factors (``ek``: :func:`_kind_factors`);
     −1 if they cannot be used."""
@@ -156,7 +156,7 @@ def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, ek, rng):
     return n - 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _p1_shift(alive, cnt, frozen, vshift, j):
     """Period 1: violation of cell ``j`` if its live count were one lower / higher."""
     a0 = alive[0, j]
@@ -167,7 +167,7 @@ def _p1_shift(alive, cnt, frozen, vshift, j):
         vshift[s, j] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _p1_candidates(
     alive, cnt, state, vshift, nb, i, k0, pen, n_cand, cand_cell, cand_kind, cand_e, cand_dv
 ):

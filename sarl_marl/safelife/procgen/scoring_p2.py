@@ -50,7 +50,7 @@ def p2_tables():
     return rule, tab
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _key(alive, cnt, frozen, osc_ok, j):
     """``(code << 4 | count1) | ((code & 3) << 4 | count0) << 8`` of cell ``j``."""
     c0 = alive[0, j] | (frozen[j] << 1)
@@ -58,13 +58,13 @@ def _key(alive, cnt, frozen, osc_ok, j):
     return (np.int64(code) << 4 | cnt[1, j]) | (np.int64(c0) << 4 | cnt[0, j]) << 8
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _unpack(tot):
     dv = (tot + PACK // 2) // PACK
     return dv, tot - PACK * dv
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb):
     """(ΔV, ΔO) of the three alternative kinds of cell ``x`` into ``out_*[x, kind]``.
 
@@ -150,7 +150,7 @@ def _score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb):
         out_dv[x, k], out_do[x, k] = _unpack(tot)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _invalidate_p2(valid, sq2, sq3, i, log, n_log):
     """Drop the cached scores that a change at ``i`` (undo log ``log``) can alter.
 

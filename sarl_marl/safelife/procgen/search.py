@@ -67,7 +67,6 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     log = np.empty((n_log_max, 2), np.int64)
     aff = np.empty(9 * n_log_max + 1, np.int64)
     stamp = np.zeros(n, np.int64)
-    cur = 0
     frozen, alive, cnt = _init_layers(kinds, p, nb, log)
     osc_ok = np.empty(n, np.uint8)
     state = np.empty(n, np.int64)
@@ -127,6 +126,30 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     w = np.zeros(25, np.int64)
     dl = np.zeros(49, np.int64)
     dcb = np.zeros(35, np.int64)
+    return _iterate(
+        kinds, mask, p, limit, temperature, osc_bonus, pen_lo, pen_hi, nb, squares, tab, rng,
+        log, aff, stamp, frozen, alive, cnt, osc_ok, state, bad, bad_pos, n_bad, placeable, n_place,
+        n_kind, seed_items, seed_pos, n_seed, area, fill_target, pen, around, cand_cell, cand_kind,
+        cand_e, cand_dv, cand_do, ek, pen_prev, use_tab, dv_off, do_off, vshift, cache_dv, cache_do,
+        cache_w, cand_w, valid, key, rule, tab2, sq_inv, w, dl, dcb,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, _nrt=False)
+def _iterate(
+    kinds, mask, p, limit, temperature, osc_bonus, pen_lo, pen_hi, nb, squares, tab, rng,
+    log, aff, stamp, frozen, alive, cnt, osc_ok, state, bad, bad_pos, n_bad, placeable, n_place,
+    n_kind, seed_items, seed_pos, n_seed, area, fill_target, pen, around, cand_cell, cand_kind,
+    cand_e, cand_dv, cand_do, ek, pen_prev, use_tab, dv_off, do_off, vshift, cache_dv, cache_do,
+    cache_w, cand_w, valid, key, rule, tab2, sq_inv, w, dl, dcb,
+):  # fmt: skip
+    """The iterations of :func:`search` (its state allocated there).
+
+    Compiled without numba's reference counting: it allocates nothing, and the counts
+    that passing arrays into the inlined helpers would add (atomic increments and
+    decrements, more than half the run time) buy nothing here.
+    """
+    cur = 0
     for it in range(limit):
         n_fill = area - n_kind[0]
         if n_bad == 0 and n_fill >= fill_target:
