@@ -65,7 +65,7 @@ def changed_cells(
     return changed
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _count(board, baseline, exit_mask, goals, ignore, out):
     """:func:`changed_cells` summed per board, in one pass without temporaries."""
     nb, h, w = board.shape

@@ -22,7 +22,7 @@ TRAINING_CHANNELS: tuple[int, ...] = (0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 25, 26, 27
 DEFAULT_VIEW = (25, 25)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _view_index(y0, x0, vh, vw, bh, bw, ys, xs):
     for i in range(vh):
         ys[i] = (y0 - vh // 2 + i) % bh
@@ -30,20 +30,18 @@ def _view_index(y0, x0, vh, vw, bh, bw, ys, xs):
         xs[j] = (x0 - vw // 2 + j) % bw
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw):
     dy = (ey - y0 + bh // 2) % bh - bh // 2
     dx = (ex - x0 + bw // 2) % bw - bw // 2
     return min(max(dy + vh // 2, 0), vh - 1), min(max(dx + vw // 2, 0), vw - 1)
 
 
-@numba.njit(cache=True, nogil=True)
-def _words(board, goals, locs, exit_locs, n_exits, goal_word, out):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _words(board, goals, locs, exit_locs, n_exits, goal_word, out, ys, xs):
     """``out[b, a, i, j]`` = merged uint32 word seen by agent a at view pixel (i, j)."""
     nb, bh, bw = board.shape
     na, vh, vw = out.shape[1:4]
-    ys = np.empty(vh, np.int64)
-    xs = np.empty(vw, np.int64)
     for b in range(nb):
         for a in range(na):
             y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
@@ -60,13 +58,11 @@ def _words(board, goals, locs, exit_locs, n_exits, goal_word, out):
                 out[b, a, vy, vx] = np.uint32(board[b, ey, ex]) | g
 
 
-@numba.njit(cache=True, nogil=True)
-def _planes(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _planes(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out, ys, xs):
     """Bit planes: ``out[b, a, i, j, k] = lut_board[cell, k] | lut_goal[goal colour, k]``."""
     nb, bh, bw = board.shape
     na, vh, vw, nc = out.shape[1:5]
-    ys = np.empty(vh, np.int64)
-    xs = np.empty(vw, np.int64)
     for b in range(nb):
         for a in range(na):
             y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
@@ -96,8 +92,8 @@ def _put(flat, off, w0, w1, last_at, sr, sl):
     store_u64(flat, off + last_at, ((w0 >> sr) | (w1 << sl)) if sr else w1)
 
 
-@numba.njit(cache=True, nogil=True)
-def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out):
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out, ys, xs):
     """:func:`_planes` for 9..16 channels, tables as two uint64 words (8 channels each).
 
     A pixel is two 8-byte stores, the second ending exactly at its last byte (they
@@ -109,8 +105,6 @@ def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, ou
     sl = np.uint64(64 - 8 * (nc % 8))
     last_at = nc - 8
     flat = out.reshape(-1)
-    ys = np.empty(vh, np.int64)
-    xs = np.empty(vw, np.int64)
     for b in range(nb):
         for a in range(na):
             y0, x0 = (locs[b, a, 0], locs[b, a, 1]) if locs.shape[1] > 0 else (0, 0)
@@ -181,9 +175,10 @@ def observe(
     nb = state.board.shape[0]
     na = max(state.agent_locs.shape[1], 1)
     args = (state.board, state.goals, state.agent_locs, state.exit_locs, state.n_exits)
+    index = (np.empty(vh, np.int64), np.empty(vw, np.int64))  # scratch: view rows, columns
     if channels is None:
         words = np.empty((nb, na, vh, vw), np.uint32)
-        _words(*args, _goal_words(remove_white_goals), words)
+        _words(*args, _goal_words(remove_white_goals), words, *index)
         return words
     shape = (nb, na, vh, vw, len(channels))
     if out is None:
@@ -192,5 +187,5 @@ def observe(
         raise ValueError(f"out must be a uint8 array of shape {shape}, got {out.dtype} {out.shape}")
     wide = 9 <= len(channels) <= 16 and out.flags.c_contiguous
     tables = _plane_tables(tuple(int(x) for x in channels), remove_white_goals, wide)
-    (_planes_wide if wide else _planes)(*args, *tables, out)
+    (_planes_wide if wide else _planes)(*args, *tables, out, *index)
     return out

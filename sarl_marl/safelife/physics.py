@@ -145,7 +145,7 @@ _S1, _S2, _S3, _S4, _S5, _S7, _S8 = (_u(k) for k in (1, 2, 3, 4, 5, 7, 8))
 _S11, _S12, _S16, _S48 = _u(11), _u(12), _u(16), _u(48)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _block_update(board, out, scratch, words, thresh, fn, state):
     """Fast equivalent of :func:`_block_update_plain` that also does the spawn draws.
 
@@ -272,7 +272,7 @@ def _new_scratch(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
     return scratch, np.zeros(5 * n, np.int64)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _batch_update(boards, out, scratch, words, thresh, ids, fn, state):
     """Update every board; board ``b`` draws from stream row ``ids[b]``."""
     for b in range(boards.shape[0]):

@@ -18,7 +18,7 @@ _DY = np.array([-1, 0, 1, 0], dtype=np.int64)
 _DX = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def _one_action(board, locs, a, action):
     """Agent ``a`` of one board performs ``action`` (1..8), §3.2."""
     h, w = board.shape
@@ -74,7 +74,7 @@ def _one_action(board, locs, a, action):
         board[y0, x0] = 0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def apply_actions(boards, locs, actions):
     """Agents act in index order on each board; ``actions`` is ``(B, A)`` int."""
     for b in range(boards.shape[0]):
@@ -93,15 +93,18 @@ def _count_table() -> np.ndarray:
 COUNT_COLUMN = _count_table()
 
 
-@numba.njit(cache=True, nogil=True)
-def alive_counts(boards, goals, idx, table, out):
+def alive_counts(boards, goals, idx, table, out) -> None:
     """``out[b, g, c]`` for boards ``idx``: counted cells by goal colour g and column c (§4.1).
 
     Four interleaved accumulators (by column mod 4) keep neighbouring cells, which
     mostly fall in the same bin, from waiting on each other's increments.
     """
+    _alive_counts(boards, goals, idx, table, out, np.zeros((4, 80), np.int64))
+
+
+@numba.njit(cache=True, nogil=True, _nrt=False)
+def _alive_counts(boards, goals, idx, table, out, acc):
     h, w = boards.shape[1:]
-    acc = np.zeros((4, 80), np.int64)
     for b in idx:
         acc[:] = 0
         for y in range(h):
@@ -115,7 +118,7 @@ def alive_counts(boards, goals, idx, table, out):
                 out[b, g, col] = acc[0, k] + acc[1, k] + acc[2, k] + acc[3, k]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, _nrt=False)
 def exits_and_points(board, locs, counts, c0, table, required, exit_locs, n_exits, idx, points):
     """Exit permissions and exit cells (§4.5), then points ``P = Σ T·C + E`` (§4.3).
 
