@@ -2,13 +2,14 @@
 
     python benchmarks/engine.py [--levels DIR] [--steps N] [--batch B]
 
-Figures (one core; the reference runs in its own venv as a subprocess, after ours):
+Figures (one core; the reference runs in its own venv as a subprocess):
 1. raw board updates/s: our batched ``physics.advance`` on B boards of 26×26 vs the
    reference C ``advance_board`` called one board at a time;
 2. full agent-steps/s at B (actions, update, points, 25×25×15 observation) vs the
    reference ``SafeLifeEnv.step`` with the same view and channels, side effects off;
 3. the same at B = 1.
-Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise.
+Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise; the
+reference is run before and after ours and its better figure kept.
 """
 
 from __future__ import annotations
@@ -137,6 +138,15 @@ def run_reference(path: Path, steps: int, families: list[str]) -> dict | None:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+def _best(a: dict | None, b: dict | None) -> dict | None:
+    if a is None or b is None:
+        return a or b
+    rates = {f: max(a["board_updates_per_s"][f], b["board_updates_per_s"][f])
+             for f in a["board_updates_per_s"]}  # fmt: skip
+    return {"board_updates_per_s": rates,
+            "env_steps_per_s": max(a["env_steps_per_s"], b["env_steps_per_s"])}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--levels", default=str(REPO.parent / "shared/levels/safelife-v1.0"))
@@ -146,10 +156,13 @@ def main() -> None:
     path = Path(args.levels) / "prune-spawn.npz"
     families = sorted(str(p) for p in Path(args.levels).glob("*.npz"))
     levels = load_levels(path)
+    # Noise on a shared machine only slows runs down: the reference runs before and after
+    # ours and the better figure of the two is kept.
+    first = run_reference(path, args.steps, families)
     boards = {f: bench_boards(load_levels(f), args.batch) for f in families}
     steps_b = bench_steps(levels, args.batch, 50 * args.batch)
     steps_1 = bench_steps(levels, 1, args.steps)
-    ref = run_reference(path, args.steps, families)
+    ref = _best(first, run_reference(path, args.steps, families))
     nan = float("nan")
     print(
         f"board 26x26, B={args.batch}; env steps on {path.name}, obs 25x25x{len(TRAINING_CHANNELS)}"
