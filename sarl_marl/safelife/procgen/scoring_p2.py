@@ -64,22 +64,30 @@ def _unpack(tot):
     return dv, tot - PACK * dv
 
 
+#: the eight inner neighbours of the 5×5 patch (flat q = 5 r + s), its outer ring, and
+#: the offsets of a 3×3 block in patch coordinates
+_INNER = np.array([6, 7, 8, 11, 13, 16, 17, 18], np.int64)
+_RING = np.array([0, 1, 2, 3, 4, 5, 9, 10, 14, 15, 19, 20, 21, 22, 23, 24], np.int64)
+_BLOCK = np.array([-6, -5, -4, -1, 0, 1, 4, 5, 6], np.int64)
+
+
 @numba.njit(cache=True, inline="always")
 def _score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb):
     """(ΔV, ΔO) of the three alternative kinds of cell ``x`` into ``out_*[x, kind]``.
 
     ``w`` (25,) scratch: keys of the inner 3×3 of the 5×5 patch (flat offsets
-    ``sq2[x]``, centre 12); ``dl`` (49,) scratch (7×7, padded; zero but for the
-    neighbour entries this writes) and ``dcb`` (35,) scratch. The two kinds that flip
-    aliveness change the neighbours' layer 1 by the same ``dl`` and the patch's layer-1
-    counts by its 3×3 box sum ``dcb``; the outer ring (out of the centre's reach) is
-    scored once for both, the inner 3×3 per kind. The kind that keeps aliveness changes
-    only the centre's layer 1. Needs boards of at least 5×5.
+    ``sq2[x]``, centre 12); ``dl`` (≥ 8,) scratch: the layer-1 change of each inner
+    neighbour; ``dcb`` (≥ 25,) scratch: the layer-1 count change at each patch cell. The
+    two kinds that flip aliveness change the neighbours' layer 1 by the same ``dl`` and
+    the patch's layer-1 counts by its 3×3 box sums ``dcb`` (scattered from the few
+    neighbours that move); the outer ring (out of the centre's reach) is scored once for
+    both, the inner 3×3 per kind. The kind that keeps aliveness changes only the
+    centre's layer 1. Needs boards of at least 5×5.
     """
-    for r in range(1, 4):
-        for s in range(1, 4):
-            w[5 * r + s] = key[sq2[x, 5 * r + s]]
-    kx = w[12]
+    for t in range(8):
+        q = _INNER[t]
+        w[q] = key[sq2[x, q]]
+    kx = key[sq2[x, 12]]
     k1x = kx & 255
     cx, c1x, c0x = k1x >> 4, k1x & 15, (kx >> 8) & 15
     a0x, fzx, a1x, okx = cx & 1, (cx >> 1) & 1, (cx >> 2) & 1, cx >> 3
@@ -90,62 +98,41 @@ def _score_p2_cell(key, rule, tab, sq2, x, out_dv, out_do, w, dl, dcb):
     dcen = l1c - a1x
     tot = tab[(a0x | (f << 1) | (l1c << 2) | (okx << 3)) << 4 | (c1x + dcen)] - psx
     if dcen != 0:
-        for r in range(1, 4):
-            for s in range(1, 4):
-                q = 5 * r + s
-                if q != 12:
-                    kq = w[q] & 255
-                    tot += tab[kq + dcen] - tab[kq]
+        for t in range(8):
+            kq = w[_INNER[t]] & 255
+            tot += tab[kq + dcen] - tab[kq]
     k = a0x | (f << 1)
     out_dv[x, k], out_do[x, k] = _unpack(tot)
     # kinds flipping aliveness: shared layer-1 changes of the eight neighbours
     an = 1 - a0x
     d = an - a0x
+    for q in range(25):
+        dcb[q] = 0
     moved = 0
-    for r in range(1, 4):
-        for s in range(1, 4):
-            q = 5 * r + s
-            if q != 12:
-                kq = w[q]
-                e = rule[(kq >> 8) + d] - ((kq >> 6) & 1)
-                dl[7 * r + s + 8] = e
-                moved |= e
+    for t in range(8):
+        kq = w[_INNER[t]]
+        e = rule[(kq >> 8) + d] - ((kq >> 6) & 1)
+        dl[t] = e
+        moved |= e
     ring = 0
-    if moved != 0:
-        # box sums of the padded 7×7 dl: rows, then columns (dcb[5 r + s], r, s < 5)
-        for r in range(7):
-            for s in range(5):
-                dcb[5 * r + s] = dl[7 * r + s] + dl[7 * r + s + 1] + dl[7 * r + s + 2]
-        for r in range(5):
-            for s in range(5):
-                dcb[5 * r + s] = dcb[5 * r + s] + dcb[5 * r + s + 5] + dcb[5 * r + s + 10]
-        for q in range(25):
-            r, s = q // 5, q % 5
-            if (r == 0 or r == 4 or s == 0 or s == 4) and dcb[q] != 0:
-                kq = key[sq2[x, q]] & 255
-                ring += tab[kq + dcb[q]] - tab[kq]
+    if moved:  # branch-free from here: which neighbours move is unpredictable
+        for t in range(8):
+            for m in range(9):
+                dcb[_INNER[t] + _BLOCK[m]] += dl[t]
+        for t in range(16):
+            q = _RING[t]
+            kq = key[sq2[x, q]] & 255
+            ring += tab[kq + dcb[q]] - tab[kq]
     for f in range(2):
         l1c = rule[(an | (f << 1)) << 4 | (c0x + d)]
         dcen = l1c - a1x
         centre = (an | (f << 1) | (l1c << 2) | (okx << 3)) << 4 | c1x
-        if moved != 0:
-            tot = ring + tab[centre + dcb[12] + dcen] - psx
-            for r in range(1, 4):
-                for s in range(1, 4):
-                    q = 5 * r + s
-                    if q != 12:
-                        kq = w[q] & 255
-                        e = dl[7 * r + s + 8]
-                        tot += tab[kq + L1_BIT * e + dcb[q] + dcen] - tab[kq]
-        else:
-            tot = tab[centre + dcen] - psx
-            if dcen != 0:
-                for r in range(1, 4):
-                    for s in range(1, 4):
-                        q = 5 * r + s
-                        if q != 12:
-                            kq = w[q] & 255
-                            tot += tab[kq + dcen] - tab[kq]
+        tot = ring + tab[centre + dcb[12] + dcen] - psx
+        if moved or dcen != 0:
+            for t in range(8):
+                q = _INNER[t]
+                kq = w[q] & 255
+                tot += tab[kq + L1_BIT * dl[t] + dcb[q] + dcen] - tab[kq]
         k = an | (f << 1)
         out_dv[x, k], out_do[x, k] = _unpack(tot)
 

@@ -193,7 +193,6 @@ def _iterate(
                         cand_w[n_cand] = wk
                         cand_cell[n_cand] = i
                         cand_kind[n_cand] = k
-                        cand_e[n_cand] = cache_dv[i, k] - osc_bonus * cache_do[i, k] + pen[k]
                         n_cand += 1
                 continue
             for k in range(4):
@@ -218,6 +217,10 @@ def _iterate(
         elif use_tab:
             j = _draw_tab(cand_dv, cand_do, cand_kind, n_cand, tab, dv_off, do_off, ek, rng)
         if j < 0:
+            if p == 2:  # energies only for this fallback
+                for c in range(n_cand):
+                    i, k = cand_cell[c], cand_kind[c]
+                    cand_e[c] = cache_dv[i, k] - osc_bonus * cache_do[i, k] + pen[k]
             j = _draw(cand_e, n_cand, temperature, rng)
         i = cand_cell[j]
         n_kind[kinds[i]] -= 1
