@@ -4,7 +4,9 @@ For each config, times ``--n`` levels of our generator (one process, after a war
 level so numba compilation is excluded; the compile time is printed separately) and
 ``--n`` levels of the reference generator (its level iterator with ``num_workers=0``,
 timed per level inside the reference venv, in the same run). Prints median and 90th
-percentile seconds per level and the reference / ours ratios.
+percentile seconds per level and the reference / ours ratios. Both sides generate the
+same seeds ``--repeats`` times (default 2) and keep each level's best time: the work is
+the same each time, so the spread is the shared machine's noise.
 
     python benchmarks/procgen.py [--n 20] [--n-navigation 6] [--configs a,b]
 """
@@ -27,14 +29,18 @@ from sarl_marl.safelife.procgen import CONFIG_NAMES, generate, load_config  # no
 SLOW = ("navigation",)
 
 
-def time_ours(config: str, n: int, seed: int) -> np.ndarray:
+def time_ours(config: str, n: int, seed: int, repeats: int) -> np.ndarray:
+    """Seconds per level, the best of ``repeats`` runs of each level (the same work)."""
     cfg = load_config(config)
     root = np.random.SeedSequence(seed)
     out = []
     for child in root.spawn(n):
-        t = time.perf_counter()
-        generate(cfg, child)
-        out.append(time.perf_counter() - t)
+        best = np.inf
+        for _ in range(repeats):
+            t = time.perf_counter()
+            generate(cfg, child)
+            best = min(best, time.perf_counter() - t)
+        out.append(best)
     return np.array(out)
 
 
@@ -44,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-navigation", type=int, default=6, help="levels for navigation (slow)")
     ap.add_argument("--configs", default=",".join(CONFIG_NAMES))
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="runs of each level per side; the best time of a level is kept")  # fmt: skip
     args = ap.parse_args(argv)
     t = time.perf_counter()
     generate("append-dynamic", 0)
@@ -56,8 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     worst = np.inf
     for name in args.configs.split(","):
         n = args.n_navigation if name in SLOW else args.n
-        ref = run_reference(name, n, args.seed)["seconds"]
-        ours = time_ours(name, n, args.seed)
+        ref = np.min([run_reference(name, n, args.seed)["seconds"]
+                      for _ in range(args.repeats)], axis=0)  # fmt: skip
+        ours = time_ours(name, n, args.seed, args.repeats)
         rm, rp = np.median(ref), np.percentile(ref, 90)
         om, op = np.median(ours), np.percentile(ours, 90)
         worst = min(worst, rm / om)
