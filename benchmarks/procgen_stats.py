@@ -7,7 +7,9 @@ means of: every cell type × colour on the board, goal cells per colour, red cel
 failed pattern layers (SafeLife logs them; we count them) and available / required
 points (both computed by our engine from the stored boards, so the metric is the
 same code on both sides). A mean passes when it is within 15 % of the reference's, or
-within 1 cell / point when counts are small.
+within 1 cell / point when counts are small. ``z`` is the difference in standard errors
+of the two means; ``--self-check`` also compares the reference with itself on other
+seeds, which shows how often the tolerance fails from sampling alone.
 
     python benchmarks/procgen_stats.py [--n 200] [--configs prune-still,...] [--seed 1]
 
@@ -114,16 +116,29 @@ def level_metrics(board: np.ndarray, goals: np.ndarray) -> dict[str, float]:
     return out
 
 
+def per_level(levels: list[Level], failed: list[int]) -> list[dict[str, float]]:
+    """Every metric of every level (missing metrics are 0)."""
+    rows = [level_metrics(lv.board, lv.goals) for lv in levels]
+    state = engine.init_state(levels, list(range(len(levels))))
+    for r, avail, req, f in zip(rows, state.available[:, 0], state.required[:, 0], failed,
+                                strict=True):  # fmt: skip
+        r["available points"] = float(avail)
+        r["required points"] = float(req)
+        r["failed pattern layers"] = float(f)
+    keys = sorted({k for r in rows for k in r})
+    return [{k: r.get(k, 0.0) for k in keys} for r in rows]
+
+
 def summarise(levels: list[Level], failed: list[int]) -> dict[str, float]:
     """Mean of every metric over the levels, plus failed layers and points."""
-    rows = [level_metrics(lv.board, lv.goals) for lv in levels]
-    keys = sorted({k for r in rows for k in r})
-    means = {k: float(np.mean([r.get(k, 0.0) for r in rows])) for k in keys}
-    state = engine.init_state(levels, list(range(len(levels))))
-    means["available points"] = float(state.available.mean())
-    means["required points"] = float(state.required.mean())
-    means["failed pattern layers"] = float(np.mean(failed))
-    return means
+    rows = per_level(levels, failed)
+    return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+
+
+def standard_errors(levels: list[Level], failed: list[int]) -> dict[str, float]:
+    """Standard error of each mean (sample std / sqrt(n))."""
+    rows = per_level(levels, failed)
+    return {k: float(np.std([r[k] for r in rows], ddof=1) / np.sqrt(len(rows))) for k in rows[0]}
 
 
 def reference_levels(data: dict[str, np.ndarray]) -> list[Level]:
@@ -162,21 +177,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--configs", default=",".join(CONFIG_NAMES))
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", help="also write the table to this JSON file")
+    ap.add_argument("--self-check", action="store_true",
+                    help="also compare the reference with itself on other seeds")  # fmt: skip
     args = ap.parse_args(argv)
-    table, n_bad = {}, 0
+    table, n_bad, n_self = {}, 0, 0
     for name in args.configs.split(","):
         data = run_reference(name, args.n, args.seed)
-        ref = summarise(reference_levels(data), list(data["failed_layers"]))
-        ours = summarise(*our_levels(name, args.n, args.seed + 1))
+        ref_lv, ref_failed = reference_levels(data), list(data["failed_layers"])
+        ours_lv, ours_failed = our_levels(name, args.n, args.seed + 1)
+        ref, ours = summarise(ref_lv, ref_failed), summarise(ours_lv, ours_failed)
+        se_r, se_o = standard_errors(ref_lv, ref_failed), standard_errors(ours_lv, ours_failed)
         rows = compare(ref, ours)
         table[name] = rows
         print(f"\n== {name}  ({args.n} levels each)")
-        print(f"{'metric':24s} {'reference':>10s} {'ours':>10s} {'ratio':>7s}  ok")
+        print(f"{'metric':24s} {'reference':>10s} {'ours':>10s} {'ratio':>7s} {'z':>6s}  ok")
         for k, r, o, ok in rows:
             ratio = o / r if r else float("inf")
-            print(f"{k:24s} {r:10.2f} {o:10.2f} {ratio:7.2f}  {'yes' if ok else 'NO'}")
+            se = np.hypot(se_r.get(k, 0.0), se_o.get(k, 0.0))
+            z = (o - r) / se if se > 0 else 0.0
+            print(f"{k:24s} {r:10.2f} {o:10.2f} {ratio:7.2f} {z:6.1f}  {'yes' if ok else 'NO'}")
             n_bad += not ok
+        if args.self_check:  # the reference against itself on other seeds: the noise floor
+            other = run_reference(name, args.n, args.seed + 1000)
+            again = summarise(reference_levels(other), list(other["failed_layers"]))
+            bad = [k for k, _, _, ok in compare(ref, again) if not ok]
+            n_self += len(bad)
+            print(f"reference vs reference (seed {args.seed + 1000}): "
+                  f"{len(bad)} outside the tolerance {bad}")  # fmt: skip
     print(f"\n{n_bad} metric(s) outside the tolerance (15 % or 1 cell)")
+    if args.self_check:
+        print(f"reference vs itself on other seeds: {n_self} metric(s) outside the tolerance")
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=1))
     return 0
