@@ -2,13 +2,15 @@
 
 * :func:`next_double` calls a numpy bit generator's C ``next_double(state)`` through
   its function pointer (``bit_generator.ctypes``), so kernels draw exactly the numbers
-  ``Generator.random()`` would, without a round trip to Python.
+  ``Generator.random()`` would, without a round trip to Python (:func:`uniform` reads
+  the two addresses from one small array, cheaper to pass than a Generator).
 * :func:`store_u64` stores 8 bytes at any byte offset of a uint8 array (unaligned), so
   a 15-byte observation pixel is written in two overlapping stores, not 15.
 """
 
 from __future__ import annotations
 
+import numba
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
@@ -46,3 +48,10 @@ def store_u64(typingctx, arr, offset, value):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+@numba.njit(cache=True, inline="always")
+def uniform(bitgen):
+    """One ``Generator.random()`` draw inside numba code, from ``bitgen = [fn, state]``
+    (:func:`sarl_marl.safelife.streams.bitgen_handle`)."""
+    return next_double(bitgen[0], bitgen[1])

@@ -27,6 +27,14 @@ def _handles(generator: np.random.Generator) -> tuple[int, int]:
     return ctypes.cast(c.next_double, ctypes.c_void_p).value, int(c.state_address)
 
 
+def bitgen_handle(generator: np.random.Generator) -> np.ndarray:
+    """``[next_double address, state address]`` of a Generator, for ``_intrinsics.uniform``.
+
+    Valid while ``generator`` lives; the caller keeps it alive.
+    """
+    return np.array(_handles(generator), np.intp)
+
+
 class RandomStreams:
     """One ``numpy.random.Generator`` per board, callable from the physics kernels.
 

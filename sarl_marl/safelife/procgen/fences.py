@@ -58,7 +58,7 @@ def block_sum(arr: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _block_add(counts, y, x, d):
     h, w = counts.shape
     for dy in range(-1, 2):
@@ -66,7 +66,7 @@ def _block_add(counts, y, x, d):
             counts[(y + dy + h) % h, (x + dx + w) % w] += d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _block_max(counts, y, x):
     h, w = counts.shape
     m = counts[y, x]

@@ -12,6 +12,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .._intrinsics import uniform
+from ..streams import bitgen_handle
+
 
 @numba.njit(cache=True)
 def _grow(items, pos, sizes, cap):
@@ -26,7 +29,7 @@ def _grow(items, pos, sizes, cap):
     return new_items, new_pos, new_sizes
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _accept(regions, y, x, k):
     """The 5×5 acceptance test for adding cell (y, x) to region k (k = 0: new region)."""
     h, w = regions.shape
@@ -82,7 +85,7 @@ def _partition(h, w, alpha, min_regions, max_regions, rng):
             total += weights[k]
         if total <= 0.0:
             break
-        u = rng.random() * total
+        u = uniform(rng) * total
         k = 0
         acc = weights[0]
         while u >= acc and k < n_regions:
@@ -90,7 +93,7 @@ def _partition(h, w, alpha, min_regions, max_regions, rng):
             acc += weights[k]
         while per_n[k] == 0:  # guard against round-off landing on an empty set
             k -= 1
-        cell = per[k, int(rng.random() * per_n[k])]
+        cell = per[k, int(uniform(rng) * per_n[k])]
         for j in (0, k):
             jp = per_pos[j, cell]
             if jp >= 0:
@@ -141,4 +144,4 @@ def partition(
     h, w = (int(s) for s in shape)
     if h < 3 or w < 3:
         raise ValueError(f"board_shape must be at least 3x3 for partitioning, got {shape}")
-    return _partition(h, w, float(alpha), int(min_regions), int(max_regions), rng)
+    return _partition(h, w, float(alpha), int(min_regions), int(max_regions), bitgen_handle(rng))

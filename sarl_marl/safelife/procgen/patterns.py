@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import cells as c
+from ..streams import bitgen_handle
 from .search import NEW, OSC, SUCCESS, VIOL, boltzmann_table, search, square_table
 
 __all__ = ["NEW", "OSC", "VIOL", "PatternParams", "PatternResult", "board_kinds", "grow_pattern"]
@@ -107,6 +108,7 @@ def grow_pattern(
     tab = _boltzmann(max(int(period), 1), float(params.temperature), float(osc_bonus))
     min_fill, max_fill = params.min_fill, params.max_fill
     retries = params.num_retries
+    bitgen = bitgen_handle(rng)  # the search draws from rng through its C interface
     tries = 0
     while True:
         tries += 1
@@ -114,7 +116,7 @@ def grow_pattern(
         status, _ = search(
             kinds.reshape(-1), flat_mask, seeds, int(period), float(params.max_iter),
             float(min_fill), float(params.temperature), float(osc_bonus), pen_lo, pen_hi,
-            squares[0], squares, tab, rng,
+            squares[0], squares, tab, bitgen,
         )  # fmt: skip
         if status == SUCCESS:
             fill = float((kinds[new] != KIND_EMPTY).sum()) / area if area else 0.0

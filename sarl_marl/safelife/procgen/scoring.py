@@ -12,6 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .._intrinsics import uniform
 from .kernel import _affected, _rule, _score, _set_cell, _undo
 
 
@@ -39,7 +40,7 @@ def _draw(energy, n, temperature, rng):
     for j in range(n):
         energy[j] = np.exp(-(energy[j] - e_min) / temperature)
         total += energy[j]
-    u = rng.random() * total
+    u = uniform(rng) * total
     acc = 0.0
     for j in range(n):
         acc += energy[j]
@@ -111,7 +112,7 @@ def _kind_factors(pen, ek, temperature):
 @numba.njit(cache=True, inline="always")
 def _draw_weights(w, n, total, rng):
     """Index drawn with probability ``w[j] / total`` (``total`` = the sum of ``w[:n]``)."""
-    u = rng.random() * total
+    u = uniform(rng) * total
     acc = 0.0
     for j in range(n):
         acc += w[j]
@@ -147,7 +148,7 @@ def _draw_tab(cand_dv, cand_do, cand_kind, n, tab, dv_off, do_off, ek, rng):
         total += tab[a, b] * ek[cand_kind[j]]
     if not (total > 0.0 and total < np.inf):
         return -1
-    u = rng.random() * total
+    u = uniform(rng) * total
     acc = 0.0
     for j in range(n):
         acc += tab[cand_dv[j] + dv_off, cand_do[j] + do_off] * ek[cand_kind[j]]

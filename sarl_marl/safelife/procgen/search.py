@@ -14,6 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .._intrinsics import uniform
 from .kernel import (
     MAX_ITER,
     NEW,
@@ -57,7 +58,8 @@ def search(kinds, mask, seeds, period, max_iter, min_fill, temperature, osc_bonu
     the 3×3 neighbour table and ``squares[r - 1]`` the radius-r square tables
     (:func:`square_table`, r = 1..p + 1: period 2 drops cached scores within radius 3);
     ``tab`` the Boltzmann factors of :func:`boltzmann_table` (empty: compute ``exp`` per
-    candidate); ``rng`` a ``numpy.random.Generator``. ``status`` is SUCCESS or MAX_ITER.
+    candidate); ``rng`` the ``[fn, state]`` handle of a Generator
+    (``streams.bitgen_handle``). ``status`` is SUCCESS or MAX_ITER.
     """
     n = kinds.shape[0]
     p = period
@@ -155,11 +157,11 @@ def _iterate(
         if n_bad == 0 and n_fill >= fill_target:
             return SUCCESS, it
         if n_bad > 0:
-            focus = bad[int(rng.random() * n_bad)]
+            focus = bad[int(uniform(rng) * n_bad)]
         elif n_seed > 0:
-            focus = seed_items[int(rng.random() * n_seed)]
+            focus = seed_items[int(uniform(rng) * n_seed)]
         else:
-            focus = placeable[int(rng.random() * n_place)]
+            focus = placeable[int(uniform(rng) * n_place)]
         n_seed = _set_remove(seed_items, seed_pos, n_seed, focus)
         _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, pen)
         n_cand = 0
