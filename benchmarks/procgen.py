@@ -5,8 +5,9 @@ level so numba compilation is excluded; the compile time is printed separately) 
 ``--n`` levels of the reference generator (its level iterator with ``num_workers=0``,
 timed per level inside the reference venv, in the same run). Prints median and 90th
 percentile seconds per level and the reference / ours ratios. Both sides generate the
-same seeds ``--repeats`` times (default 2) and keep each level's best time: the work is
-the same each time, so the spread is the shared machine's noise.
+same seeds ``--repeats`` times (default 3), alternating reference and ours, and keep each
+level's best time: the work is the same each time, so the spread is the shared
+machine's noise.
 
     python benchmarks/procgen.py [--n 20] [--n-navigation 6] [--configs a,b]
 """
@@ -29,18 +30,14 @@ from sarl_marl.safelife.procgen import CONFIG_NAMES, generate, load_config  # no
 SLOW = ("navigation",)
 
 
-def time_ours(config: str, n: int, seed: int, repeats: int) -> np.ndarray:
-    """Seconds per level, the best of ``repeats`` runs of each level (the same work)."""
+def time_ours(config: str, n: int, seed: int) -> np.ndarray:
+    """Seconds per level of our generator, one pass over the seeds."""
     cfg = load_config(config)
-    root = np.random.SeedSequence(seed)
     out = []
-    for child in root.spawn(n):
-        best = np.inf
-        for _ in range(repeats):
-            t = time.perf_counter()
-            generate(cfg, child)
-            best = min(best, time.perf_counter() - t)
-        out.append(best)
+    for child in np.random.SeedSequence(seed).spawn(n):
+        t = time.perf_counter()
+        generate(cfg, child)
+        out.append(time.perf_counter() - t)
     return np.array(out)
 
 
@@ -50,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-navigation", type=int, default=6, help="levels for navigation (slow)")
     ap.add_argument("--configs", default=",".join(CONFIG_NAMES))
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--repeats", type=int, default=2,
+    ap.add_argument("--repeats", type=int, default=3,
                     help="runs of each level per side; the best time of a level is kept")  # fmt: skip
     args = ap.parse_args(argv)
     t = time.perf_counter()
@@ -64,9 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     worst = np.inf
     for name in args.configs.split(","):
         n = args.n_navigation if name in SLOW else args.n
-        ref = np.min([run_reference(name, n, args.seed)["seconds"]
-                      for _ in range(args.repeats)], axis=0)  # fmt: skip
-        ours = time_ours(name, n, args.seed, args.repeats)
+        refs, ours = [], []
+        for _ in range(args.repeats):  # alternate the sides so drifts hit both
+            refs.append(run_reference(name, n, args.seed)["seconds"])
+            ours.append(time_ours(name, n, args.seed))
+        ref, ours = np.min(refs, axis=0), np.min(ours, axis=0)
         rm, rp = np.median(ref), np.percentile(ref, 90)
         om, op = np.median(ours), np.percentile(ours, 90)
         worst = min(worst, rm / om)
