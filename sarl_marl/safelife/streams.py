@@ -9,7 +9,9 @@ have returned next, and the generator is left exactly where one-at-a-time drawin
 leaves it. Nothing runs ahead, so a generator can be shared with other code.
 
 The addresses are bound to the live generator objects: the streams keep the generators
-alive, and pickling or copying rebinds them to the copies.
+alive, and pickling or copying rebinds them to the copies. The kernels do not take the
+generator's lock (they run without the GIL): do not draw from a board's generator in
+another thread while a step that uses it runs.
 """
 
 from __future__ import annotations
