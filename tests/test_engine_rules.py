@@ -259,9 +259,9 @@ def test_observation_recentres_and_moves_exit_to_edge():
     assert planes[0, 0, :, :, 0].tolist() == [[0, 0, 0], [0, 1, 0], [0, 0, 0]]
 
 
-@pytest.mark.parametrize("nc", [3, 8, 9, 12, 15, 16, 19])
+@pytest.mark.parametrize("nc", [3, 8, 9, 12, 15, 16, 17, 19, 24, 25])
 def test_plane_observations_equal_bits_of_the_word_view(levels_dir, nc):
-    """Every channel layout (the 8-byte-store path for 9..16 channels, the byte path
+    """Every channel layout (the 8-byte-store path for 9..24 channels, the byte path
     otherwise) equals the bits of the raw word view, exits included."""
     lv = load_levels(levels_dir / "append-spawn.npz")[:6]
     st = engine.init_state(lv, list(range(6)))

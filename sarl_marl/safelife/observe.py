@@ -87,23 +87,25 @@ def _planes(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out, ys
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _put(flat, off, w0, w1, last_at, sr, sl):
-    """A pixel of 9..16 bytes at ``flat[off:]``, given as words ``w0``, ``w1``."""
+    """The last 9..16 bytes of a pixel at ``flat[off:]``, given as words ``w0``, ``w1``."""
     store_u64(flat, off, w0)
     store_u64(flat, off + last_at, ((w0 >> sr) | (w1 << sl)) if sr else w1)
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False)
 def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, out, ys, xs):
-    """:func:`_planes` for 9..16 channels, tables as two uint64 words (8 channels each).
+    """:func:`_planes` for 9..24 channels, tables as uint64 words (8 channels each).
 
-    A pixel is two 8-byte stores, the second ending exactly at its last byte (they
-    overlap when there are fewer than 16 channels), so no store reaches another pixel.
+    A pixel is two or three 8-byte stores, the last ending exactly at its last byte
+    (overlapping the one before when ``nc % 8 != 0``), so no store reaches another pixel.
     """
     nb, bh, bw = board.shape
     na, vh, vw, nc = out.shape[1:5]
+    three = lut_board.shape[1] == 3  # 17..24 channels: one more whole word first
     sr = np.uint64(8 * (nc % 8))
     sl = np.uint64(64 - 8 * (nc % 8))
-    last_at = nc - 8
+    lead = 8 if three else 0
+    last_at = nc - 8 - lead
     flat = out.reshape(-1)
     for b in range(nb):
         for a in range(na):
@@ -118,7 +120,10 @@ def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, ou
                     g = (grow[xs[j]] >> 9) & 7
                     w0 = lut_board[v, 0] | lut_goal[g, 0]
                     w1 = lut_board[v, 1] | lut_goal[g, 1]
-                    _put(flat, off, w0, w1, last_at, sr, sl)
+                    if three:
+                        store_u64(flat, off, w0)
+                        w0, w1 = w1, lut_board[v, 2] | lut_goal[g, 2]
+                    _put(flat, off + lead, w0, w1, last_at, sr, sl)
                     off += nc
             for e in range(n_exits[b]):
                 ey, ex = exit_locs[b, e, 0], exit_locs[b, e, 1]
@@ -127,7 +132,11 @@ def _planes_wide(board, goals, locs, exit_locs, n_exits, lut_board, lut_goal, ou
                 g = (goals[b, ey, ex] >> 9) & 7
                 w0 = lut_board[v, 0] | lut_goal[g, 0]
                 w1 = lut_board[v, 1] | lut_goal[g, 1]
-                _put(flat, start + (vy * vw + vx) * nc, w0, w1, last_at, sr, sl)
+                at = start + (vy * vw + vx) * nc
+                if three:
+                    store_u64(flat, at, w0)
+                    w0, w1 = w1, lut_board[v, 2] | lut_goal[g, 2]
+                _put(flat, at + lead, w0, w1, last_at, sr, sl)
 
 
 def _goal_words(remove_white_goals: bool) -> np.ndarray:
@@ -185,7 +194,7 @@ def observe(
         out = np.empty(shape, np.uint8)
     elif out.shape != shape or out.dtype != np.uint8:
         raise ValueError(f"out must be a uint8 array of shape {shape}, got {out.dtype} {out.shape}")
-    wide = 9 <= len(channels) <= 16 and out.flags.c_contiguous
+    wide = 9 <= len(channels) <= 24 and out.flags.c_contiguous
     tables = _plane_tables(tuple(int(x) for x in channels), remove_white_goals, wide)
     (_planes_wide if wide else _planes)(*args, *tables, out, *index)
     return out
