@@ -8,8 +8,8 @@ Figures (one core; the reference runs in its own venv as a subprocess):
 2. full agent-steps/s at B (actions, update, points, 25×25×15 observation) vs the
    reference ``SafeLifeEnv.step`` with the same view and channels, side effects off;
 3. the same at B = 1.
-Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise; the
-reference is run before and after ours and its better figure kept.
+Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise:
+ours and the reference alternate, twice each, and each side's better figure is kept.
 """
 
 from __future__ import annotations
@@ -156,13 +156,17 @@ def main() -> None:
     path = Path(args.levels) / "prune-spawn.npz"
     families = sorted(str(p) for p in Path(args.levels).glob("*.npz"))
     levels = load_levels(path)
-    # Noise on a shared machine only slows runs down: the reference runs before and after
-    # ours and the better figure of the two is kept.
-    first = run_reference(path, args.steps, families)
-    boards = {f: bench_boards(load_levels(f), args.batch) for f in families}
-    steps_b = bench_steps(levels, args.batch, 50 * args.batch)
-    steps_1 = bench_steps(levels, 1, args.steps)
-    ref = _best(first, run_reference(path, args.steps, families))
+    # Noise on a shared machine only slows runs down: ours and the reference alternate,
+    # twice each, and the better figure of each side is kept.
+    ref = None
+    boards = dict.fromkeys(families, 0.0)
+    steps_b = steps_1 = 0.0
+    for _ in range(2):
+        ref = _best(ref, run_reference(path, args.steps, families))
+        for f in families:
+            boards[f] = max(boards[f], bench_boards(load_levels(f), args.batch))
+        steps_b = max(steps_b, bench_steps(levels, args.batch, 50 * args.batch))
+        steps_1 = max(steps_1, bench_steps(levels, 1, args.steps))
     nan = float("nan")
     print(
         f"board 26x26, B={args.batch}; env steps on {path.name}, obs 25x25x{len(TRAINING_CHANNELS)}"
