@@ -13,7 +13,7 @@ import numpy as np
 
 from ._core import Core, Shaping
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
-from .vector import make_spaces
+from .vector import RENDER_MODES, check_render_mode, make_spaces
 
 __all__ = ["TASKS", "SafeLifeGymEnv", "register_gym_envs"]
 
@@ -39,7 +39,7 @@ class SafeLifeGymEnv(gymnasium.Env):
       level. ``render_mode``: ``"ansi"`` or ``"rgb_array"``.
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
     def __init__(
         self,
@@ -60,10 +60,7 @@ class SafeLifeGymEnv(gymnasium.Env):
         impact_baseline: str = "starting-state",
         render_mode: str | None = None,
     ) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
-            )
+        check_render_mode(render_mode)
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
                           min_performance_fraction, impact_penalty, impact_baseline)  # fmt: skip
         self._core = Core(

@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 
 from ._core import Core, Shaping
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
-from .vector import make_spaces
+from .vector import RENDER_MODES, check_render_mode, make_spaces
 
 __all__ = ["SafeLifeParallelEnv", "env", "parallel_env", "raw_env"]
 
@@ -83,7 +83,7 @@ class SafeLifeParallelEnv(ParallelEnv):
 
     metadata = {
         "name": "safelife_v0",
-        "render_modes": ["ansi", "rgb_array"],
+        "render_modes": list(RENDER_MODES),
         "is_parallelizable": True,
         "render_fps": 10,
     }
@@ -110,10 +110,7 @@ class SafeLifeParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         deal: tuple[int, int] = (0, 1),
     ) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
-            )
+        check_render_mode(render_mode)
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
                           min_performance_fraction, impact_penalty, impact_baseline,
                           impact_schedulable)  # fmt: skip

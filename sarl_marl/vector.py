@@ -16,7 +16,15 @@ from gymnasium import spaces
 from ._core import NUM_ACTIONS, Core, Shaping, env_seeds
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 
-__all__ = ["SafeLifeVectorEnv", "make_spaces"]
+__all__ = ["RENDER_MODES", "SafeLifeVectorEnv", "check_render_mode", "make_spaces"]
+
+#: render modes of every env here: ANSI text and RGB frames
+RENDER_MODES = ("ansi", "rgb_array")
+
+
+def check_render_mode(render_mode: str | None) -> None:
+    if render_mode not in (None, *RENDER_MODES):
+        raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}")
 
 
 def make_spaces(view_shape, channels) -> tuple[spaces.Space, spaces.Discrete]:
@@ -65,7 +73,7 @@ class SafeLifeVectorEnv:
     """
 
     metadata = {"name": "safelife_vector_v0", "autoreset_mode": "same-step",
-                "render_modes": ["ansi", "rgb_array"]}  # fmt: skip
+                "render_modes": list(RENDER_MODES)}  # fmt: skip
 
     def __init__(
         self,
@@ -91,10 +99,7 @@ class SafeLifeVectorEnv:
         render_mode: str | None = None,
         autoreset: bool = True,
     ) -> None:
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(
-                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
-            )
+        check_render_mode(render_mode)
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
                           min_performance_fraction, impact_penalty, impact_baseline,
                           impact_schedulable)  # fmt: skip
