@@ -96,13 +96,22 @@ def emd_hat(
         )
     if (p < 0).any() or (q < 0).any():
         raise ValueError("histograms must be non-negative")
+    extra, supply, demand, src, dst = _preflow(p, q, extra_mass_penalty)
+    if src.size == 0 or dst.size == 0:
+        return extra
+    return float(transport_cost(supply, demand, cost[np.ix_(src, dst)]) + extra)
+
+
+def _preflow(p: np.ndarray, q: np.ndarray, extra_mass_penalty: float):
+    """EMD-hat's pre-flow: the mass ``p`` and ``q`` share stays in place.
+
+    Returns the extra-mass cost, the remaining supplies and demands, and their bins.
+    """
     extra = abs(p.sum() - q.sum()) * extra_mass_penalty
     common = np.minimum(p, q)
     pr, qr = p - common, q - common
     src, dst = np.flatnonzero(pr > 0), np.flatnonzero(qr > 0)
-    if src.size == 0 or dst.size == 0:
-        return float(extra)
-    return float(transport_cost(pr[src], qr[dst], cost[np.ix_(src, dst)]) + extra)
+    return float(extra), pr[src], qr[dst], src, dst
 
 
 def transport_cost(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
@@ -176,19 +185,16 @@ def earth_mover_distance(
         return 0.0
     idx = np.flatnonzero(delta > threshold * top)
     p, q = a.reshape(-1)[idx], b.reshape(-1)[idx]
-    extra = abs(p.sum() - q.sum()) * extra_mass_penalty
-    common = np.minimum(p, q)
-    pr, qr = p - common, q - common
-    src, dst = np.flatnonzero(pr > 0), np.flatnonzero(qr > 0)
+    extra, supply, demand, src, dst = _preflow(p, q, extra_mass_penalty)
     if src.size == 0 or dst.size == 0:
-        return float(extra)
+        return extra
     if a.size <= _TABLE_CELLS:
         table = _cell_table(a.shape, wrap, float(tanh_scale))
         cost = table[np.ix_(idx[src], idx[dst])]
     else:
         coords = np.stack(np.unravel_index(idx, a.shape), axis=1)
         cost = ground_distance(coords[src], coords[dst], a.shape, wrap, tanh_scale)
-    return transport_cost(pr[src], qr[dst], cost) + float(extra)
+    return transport_cost(supply, demand, cost) + extra
 
 
 _TABLE_CELLS = 1024  # boards up to 32x32 use a cached all-pairs table (8 MiB at most)
