@@ -31,6 +31,18 @@ def _penalties(n_fill, fill_target, n_kind, pen_lo, pen_hi, out):
 
 
 @numba.njit(cache=True, inline="always")
+def _draw_weights(w, n, total, rng):
+    """Index drawn with probability ``w[j] / total`` (``total`` = the sum of ``w[:n]``)."""
+    u = uniform(rng) * total
+    acc = 0.0
+    for j in range(n):
+        acc += w[j]
+        if u < acc:
+            return j
+    return n - 1
+
+
+@numba.njit(cache=True, inline="always")
 def _draw(energy, n, temperature, rng):
     """Index drawn with probability ∝ exp(−E/T) (shifted by the minimum for stability)."""
     e_min = energy[0]
@@ -40,13 +52,7 @@ def _draw(energy, n, temperature, rng):
     for j in range(n):
         energy[j] = np.exp(-(energy[j] - e_min) / temperature)
         total += energy[j]
-    u = uniform(rng) * total
-    acc = 0.0
-    for j in range(n):
-        acc += energy[j]
-        if u < acc:
-            return j
-    return n - 1
+    return _draw_weights(energy, n, total, rng)
 
 
 @numba.njit(cache=True, inline="always")
@@ -107,18 +113,6 @@ def _kind_factors(pen, ek, temperature):
     p_min = min(min(pen[0], pen[1]), min(pen[2], pen[3]))
     for k in range(4):
         ek[k] = np.exp(-(pen[k] - p_min) / temperature)
-
-
-@numba.njit(cache=True, inline="always")
-def _draw_weights(w, n, total, rng):
-    """Index drawn with probability ``w[j] / total`` (``total`` = the sum of ``w[:n]``)."""
-    u = uniform(rng) * total
-    acc = 0.0
-    for j in range(n):
-        acc += w[j]
-        if u < acc:
-            return j
-    return n - 1
 
 
 @numba.njit(cache=True, inline="always")
