@@ -106,10 +106,35 @@ def test_test_set_cached_and_disjoint(tmp_path):
     assert all(a.equals(b) for (a, _), (b, _) in zip(rebuilt, pairs, strict=True))
 
 
-def test_evaluation_set_prefers_safelife_files(levels_dir, tmp_path, monkeypatch):
-    pairs = ls.evaluation_set("prune-spawn", levels_dir)
-    assert len(pairs) == 100 and pairs[0][0].name.endswith("prune-spawn-001.npz")
-    assert pairs[7][1].spawn_key == (ls.BENCHMARK_BRANCH, 7)
+def test_benchmark_levels_ship_with_the_package(monkeypatch, tmp_path):
+    from sarl_marl.safelife import benchmark_levels as bl
+
+    monkeypatch.delenv("SAFELIFE_LEVELS", raising=False)
+    for task in bl.BENCHMARK_TASKS:
+        path = bl.benchmark_path(task)
+        assert path.parent == bl.shipped_dir() and path.is_file()
+    assert bl.benchmark_path("append-still-easy") is None
+    notice = (bl.shipped_dir() / "NOTICE.md").read_text()
+    assert "Apache License" in notice and "Partnership on AI" in notice
+    assert "Apache License" in (bl.shipped_dir() / "LICENSE").read_text()
+    for spec in ("v1.0/prune-still", "benchmarks/v1.0/prune-still", "v1.0/prune-still.npz"):
+        levels = ls.make_level_source(spec).entries
+        assert len(levels) == 100 and levels[0].level.name.endswith("prune-still-001.npz")
+    with pytest.raises(ValueError, match="no v1.0 benchmark file for 'append-still-easy'"):
+        ls.make_level_source("v1.0/append-still-easy")
+    # $SAFELIFE_LEVELS is looked in first
+    alt = tmp_path / "prune-still.npz"
+    alt.write_bytes(bl.benchmark_path("prune-spawn").read_bytes())
+    monkeypatch.setenv("SAFELIFE_LEVELS", str(tmp_path))
+    assert bl.benchmark_path("prune-still") == alt
+    assert ls.make_level_source("v1.0/prune-still").entries[0].level.name.endswith("prune-spawn-001.npz")
+
+
+def test_shipped_benchmark_files_equal_safelife_originals(levels_dir):
+    from sarl_marl.safelife import benchmark_levels as bl
+
+    for task in bl.BENCHMARK_TASKS:
+        assert (bl.shipped_dir() / f"{task}.npz").read_bytes() == (levels_dir / f"{task}.npz").read_bytes()
 
 
 @pytest.mark.parametrize("spec", ["no-such-config", 42, [], "/nonexistent/levels.npz"])

@@ -22,8 +22,9 @@ it stops after those N. Procedural levels are titled ``<config>-e<k>``.
 :func:`test_set` is a fixed set of 100 levels per task made by our generator from
 :data:`TEST_SET_SEED` on the spawn-key branch :data:`TEST_BRANCH`, disjoint from every
 training stream (whose level seeds have spawn keys ``(k,)``); it is generated on first
-use and cached atomically under :func:`cache_dir`. :func:`evaluation_set` prefers
-SafeLife's own v1.0 files when present. :func:`make_fixed_set` saves N generated levels
+use and cached atomically under :func:`cache_dir`. SafeLife's own v1.0 benchmark files
+ship with the package (:mod:`.benchmark_levels`; level spec ``"v1.0/<task>"``).
+:func:`make_fixed_set` saves N generated levels
 as an archive that :func:`make_level_source` can read back.
 """
 
@@ -40,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from . import benchmark_levels
 from .level import Level, load_levels, save_levels
 from .procgen import GENERATOR_VERSION, GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
@@ -51,8 +53,6 @@ SeedSequence = np.random.SeedSequence
 TEST_SET_SEED = 20191101
 #: spawn-key branch of the test sets; training level seeds have keys (k,), never this
 TEST_BRANCH = 2**32 - 2
-#: spawn-key branch of the dynamics seeds given to SafeLife's benchmark files
-BENCHMARK_BRANCH = 2**32 - 3
 TEST_SET_SIZE = 100
 _LEVEL_SUFFIXES = (".npz", ".yaml", ".yml", ".json")
 
@@ -83,6 +83,9 @@ def _entries(spec: Any) -> list[_Entry]:
         path = Path(spec)
         if path.exists():
             return _entries_from_path(path)
+        shipped = benchmark_levels.resolve_spec(str(spec))
+        if shipped is not None:
+            return _entries_from_path(shipped)
         if find_config(spec) is not None:
             return [_Entry(config=load_config(spec))]
         raise ValueError(f"level source {str(spec)!r}: no such file, folder or procgen config")
@@ -247,22 +250,3 @@ def test_set(
 
 
 test_set.__test__ = False  # not a pytest test when imported into a test module
-
-
-def evaluation_set(
-    task: str, levels_dir: str | os.PathLike | None = None
-) -> list[tuple[Level, SeedSequence]]:
-    """SafeLife's v1.0 benchmark levels of ``task`` if found, else :func:`test_set`.
-
-    Looks in ``levels_dir``, then ``$SAFELIFE_LEVELS``, for ``<task>.npz``. The file's
-    levels get seeds ``SeedSequence(TEST_SET_SEED, spawn_key=(BENCHMARK_BRANCH, k))``.
-    """
-    for base in (levels_dir, os.environ.get("SAFELIFE_LEVELS")):
-        if base and (Path(base) / f"{task}.npz").is_file():
-            levels = load_levels(Path(base) / f"{task}.npz")
-            seeds = [
-                SeedSequence(TEST_SET_SEED, spawn_key=(BENCHMARK_BRANCH, k))
-                for k in range(len(levels))
-            ]
-            return list(zip(levels, seeds, strict=True))
-    return test_set(task)
