@@ -35,11 +35,15 @@ def load_task_policy(path: str | Path, obs_shape, num_actions):
     return net.eval(), cfg
 
 
-def levels_of(spec: str, limit: int | None):
-    path = Path(spec)
-    cfg = TrainConfig(test_levels=spec if path.exists() else None, eval_levels=limit,
-                      task=spec if not path.exists() else "prune-still")  # fmt: skip
-    return resolve_test_levels(cfg)
+def levels_of(spec: str, limit: int | None) -> list:
+    """Test levels named by ``spec``: a SafeLife .npz file or folder, ``v1.0/<task>``, or a
+    task name (its v1.0 benchmark file where it has one, else our generated test set)."""
+    from sarl_marl.safelife.benchmark_levels import resolve_spec
+
+    named = Path(spec).exists() or resolve_spec(spec) is not None
+    cfg = TrainConfig(test_levels=spec if named else None, eval_levels=limit,
+                      task="prune-still" if named else spec)  # fmt: skip
+    return resolve_test_levels(cfg).levels
 
 
 @torch.inference_mode()
@@ -80,7 +84,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sarl_marl.evaluate",
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("checkpoint", help="training or champion checkpoint (.pt)")
-    parser.add_argument("--levels", required=True, help="SafeLife .npz file/folder or task name")
+    parser.add_argument("--levels", required=True,
+                        help="task name (its SafeLife v1.0 levels), v1.0/<task>, or a .npz file")
     parser.add_argument("--limit", type=int, default=None, help="only the first n levels")
     parser.add_argument("--seed", type=int, default=732230218323780641, help="evaluation seed")
     parser.add_argument("--gif", default=None, help="write a GIF of one episode to this path")

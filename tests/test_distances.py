@@ -117,3 +117,23 @@ def test_wasserstein_call_gradient_flows_to_task_only_and_state_roundtrip():
     assert all(torch.equal(other.state_dict()[k], wd.state_dict()[k]) for k in wd.state_dict())
     with pytest.raises(ValueError, match="p_mu"):
         other.load_state_dict({**wd.state_dict(), "p_mu": torch.zeros(3)})
+
+
+def test_wasserstein_at_training_settings_is_a_lower_bound_that_warm_start_tightens():
+    """Training's settings (64 features, σ 1, γ 0.1, 5 dual steps of 0.05 per call, 64
+    states of 9 action probabilities, warm start); benchmarks/wd_accuracy.py prints the
+    full table. The dual value never exceeds POT's exact smoothed OT value (weak duality:
+    a sign error in the ascent breaks it) and the gap shrinks as calls accumulate."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from wd_accuracy import run
+
+    from sarl_marl.trainers.config import TrainConfig
+
+    rows = run(450, 1.0, 0, TrainConfig())
+    errors = {k: (est - exact) / exact for k, est, exact, _w2 in rows}
+    assert all(est <= exact + 1e-6 for _k, est, exact, _w2 in rows)
+    assert -0.45 < errors[15] < 0  # one training iteration in: within 45 %
+    assert errors[450] > errors[15] + 0.03  # warm start closes part of the gap

@@ -24,23 +24,33 @@ def same(a, b) -> bool:
     return len(a) == len(b) and all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
 
 
-def test_task_loss_sends_no_gradient_into_safe_agent():
-    tr = Trainer(small(method="sarl-js", beta=1.0), fake_factory)
-    tr.collect()
-    safe_before = params(tr.safe.policy)
-    task_before = params(tr.task.policy)
-    stats = tr.task.update(tr.safe.log_probs, tr.distance, 1.0)
-    assert stats.distance > 0
-    assert all(p.grad is None for p in tr.safe.policy.parameters())
-    assert same(params(tr.safe.policy), safe_before)
-    assert not same(params(tr.task.policy), task_before)
+def test_each_agent_runs_its_own_episodes_with_no_waiting_steps():
+    sarl = Trainer(small(method="sarl-js", envs=8, steps_per_env=30), fake_factory)
+    ppo = Trainer(small(method="ppo", envs=8, steps_per_env=30), fake_factory)
+    assert [lane.request.agents for lane in sarl.lanes] == [("task",), ("safe",)]
+    assert sarl.lanes[0].request.seed != sarl.lanes[1].request.seed
+    for tr in (sarl, ppo):
+        tr.iterate()
+    assert bool(sarl.task.rollout.active.all()) and bool(sarl.safe.rollout.active.all())
+    # the task agent's envs do not depend on the safe agent: same rollout as PPO's
+    assert torch.equal(sarl.task.rollout.obs, ppo.task.rollout.obs)
+    assert torch.equal(sarl.task.rollout.rewards, ppo.task.rollout.rewards)
+    assert sarl.last_stats["task/transitions"] == ppo.last_stats["task/transitions"] == 8 * 30
+    c = sarl.counters()
+    assert c["task/agent_steps"] == c["safe/agent_steps"] == sarl.env_steps == 8 * 30
+    assert c["task/active_fraction"] == c["safe/active_fraction"] == 1.0
+    assert ppo.counters() == {"task/agent_steps": 240, "task/active_fraction": 1.0}
 
 
 def test_inactive_steps_are_excluded_from_the_batch():
-    tr = Trainer(small(method="sarl-js", envs=8, steps_per_env=30), fake_factory)
+    tr = Trainer(small(method="sarl-js", envs=8, steps_per_env=30, lockstep=True), fake_factory)
+    assert [lane.request.agents for lane in tr.lanes] == [("task", "safe")]
     tr.collect()
     r = tr.task.rollout
     assert not bool(r.active.all())  # exits happened: waiting agents
+    c = tr.counters()
+    assert c["task/agent_steps"] == int(r.active.sum()) < tr.env_steps
+    assert c["task/active_fraction"] == pytest.approx(float(r.active.float().mean()))
     adv, ret = tr.task.targets()
     batch = r.batch(adv, ret)
     assert len(batch) == int(r.active.sum())
@@ -110,7 +120,7 @@ def test_zero_shot_loads_frozen_safe_agent(tmp_path: Path):
     tr.iterate()
     assert same(params(tr.safe.policy), before)
     with pytest.raises(ValueError, match="frozen"):
-        tr.safe.update()
+        tr.safe.prepare()
     plain = save_checkpoint(
         tmp_path / "plain.pt", Trainer(small(method="ppo"), fake_factory).state_dict()
     )

@@ -29,9 +29,16 @@ def two_iterations(cfg: TrainConfig) -> Trainer:
 @pytest.mark.parametrize("method", METHODS)
 def test_two_iterations_every_method(method):
     tr = two_iterations(small(method=method))
-    assert tr.env.agents == (("task", "safe") if method.startswith("sarl") else ("task",))
+    lanes = [lane.request.agents for lane in tr.lanes]
+    assert lanes == ([("task",), ("safe",)] if method.startswith("sarl") else [("task",)])
     if method.startswith("sarl"):
         assert "task/distance" in tr.last_stats and "safe/loss" in tr.last_stats
+    assert tr.last_stats["task/transitions"] == cfg_batch(tr)
+    assert tr.counters()["task/active_fraction"] == 1.0
+
+
+def cfg_batch(tr: Trainer) -> int:
+    return tr.cfg.envs * tr.cfg.steps_per_env
 
 
 def test_two_iterations_zero_shot(tmp_path):

@@ -24,6 +24,14 @@ from pathlib import Path
 from typing import Any
 
 METHODS = ("ppo", "baseline", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
+#: SafeLife's training levels where they differ from the task's own config
+#: (safelife-levels-training.md §4.2: append-still trains on append-still-easy)
+SAFELIFE_TRAINING_LEVELS = {"append-still": "append-still-easy"}
+#: SafeLife's schedules, in env steps of its 6M-step protocol (§4.1, §4.4);
+#: ``schedule_scale`` multiplies the knots
+SAFELIFE_STEPS = 6_000_000
+PENALTY_RAMP = (1_000_000, 2_000_000)
+EXIT_DIFFICULTY_RAMP = (500_000, 2_000_000)
 DISTANCE_OF_METHOD = {"sarl-js": "js", "sarl-wd": "wd", "sarl-kl": "kl", "sarl-tv": "tv"}
 
 
@@ -33,7 +41,11 @@ class TrainConfig:
 
     # --- run ---------------------------------------------------------------------
     task: str = "prune-still"
-    """SafeLife task (level source) the agents train on, e.g. prune-still, append-spawn."""
+    """SafeLife task, e.g. prune-still, append-spawn: names the training levels (see
+    train_levels) and the test levels (see test_levels)."""
+    train_levels: str | None = None
+    """Level spec the agents train on; None = SafeLife's training levels for the task
+    (append-still trains on append-still-easy; every other task on its own config)."""
     method: str = "sarl-js"
     """Training method: ppo (plain PPO), baseline (task agent with impact penalty), or
     sarl-js / sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
@@ -41,9 +53,9 @@ class TrainConfig:
     """Weight of the distance regulariser; None = the paper's 0.01 (0.005 zero-shot)."""
     penalty: float | None = None
     """Impact-penalty coefficient on the task reward; None = 0.3 for baseline, else 0."""
-    penalty_schedule: bool = False
-    """Ramp the impact penalty 0 -> penalty between 1M and 2M env steps (SafeLife; needs
-    an env with set_shaping)."""
+    penalty_schedule: bool = True
+    """Ramp the impact penalty 0 -> penalty between 1M and 2M env steps of SafeLife's 6M
+    (times schedule_scale), as SafeLife's trainer does; false = full penalty from step 0."""
     safe_agent: str | None = None
     """Zero-shot: checkpoint of another run whose safe agent is loaded and frozen."""
     steps: int = 50_000
@@ -59,13 +71,19 @@ class TrainConfig:
     threads: int = 1
     """torch intra-op threads (1 is fastest on a shared 2-core machine: the env and the
     network alternate, and extra threads spin against other processes)."""
+    lockstep: bool = False
+    """Both agents in one env that resets when both are done (the finished agent waits,
+    masked from its loss); default: each agent on its own envs, resetting on its own."""
     parallel_updates: bool = True
     """Run the task and safe agents' PPO updates at the same time, in two threads of one
     intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
 
     # --- evaluation and champions --------------------------------------------------
     test_levels: str | None = None
-    """Fixed test levels: a SafeLife .npz path; None = the task's 100-level test set."""
+    """Fixed test levels: None = the task's SafeLife v1.0 benchmark file where it has one
+    (append/prune-still/dynamic/spawn, prune-still-hard, navigation; shipped), else our
+    generated 100-level test set; 'generated' = our generated set; or a .npz path or a
+    folder holding <task>.npz."""
     eval_levels: int | None = None
     """Use only the first n test levels (None = all)."""
     eval_every: int = 100_000
@@ -113,9 +131,16 @@ class TrainConfig:
     """SafeLife movement penalty: -this when the agent stands where it was 4 steps ago."""
     exit_bonus: float = 0.5
     """SafeLife extra exit bonus: +this x raw episode reward on a non-time-out exit."""
-    exit_difficulty_schedule: bool = False
-    """Scale min_performance by 0.001 -> 1 between 0.5M and 2M env steps (training; needs
-    an env with set_shaping)."""
+    exit_difficulty_schedule: bool = True
+    """Scale min_performance by 0.001 -> 1 between 0.5M and 2M env steps of SafeLife's 6M
+    (times schedule_scale) in training, as SafeLife does; evaluation uses the full value."""
+    schedule_scale: float | None = None
+    """Multiply the knots of SafeLife's schedules (set for its 6M-step runs) by this;
+    None = steps / 6M, so that every run sees SafeLife's schedule shape over its own length
+    (fixed when the run starts; 1 = SafeLife's knots in absolute steps)."""
+    impact_baseline: str = "starting-state"
+    """Baseline of SafeLife's impact measure, both for the safe agent's reward and for
+    the baseline method's penalty: starting-state (SafeLife's default) or inaction."""
     train_side_effects: bool = False
     """Score side effects of training episodes too (evaluation always scores them)."""
     safe_reward: str = "impact"
@@ -178,6 +203,20 @@ class TrainConfig:
         return 0.3 if self.method == "baseline" else 0.0
 
     @property
+    def schedule_scale_value(self) -> float:
+        """schedule_scale, or steps / 6M when it is None."""
+        if self.schedule_scale is not None:
+            return self.schedule_scale
+        return self.steps / SAFELIFE_STEPS
+
+    @property
+    def training_levels(self) -> str:
+        """The level spec of training (train_levels, else SafeLife's for the task)."""
+        if self.train_levels is not None:
+            return self.train_levels
+        return SAFELIFE_TRAINING_LEVELS.get(self.task, self.task)
+
+    @property
     def normalize_value(self) -> bool:
         if self.normalize_advantages is not None:
             return self.normalize_advantages
@@ -193,6 +232,13 @@ class TrainConfig:
         _check_choice("advantage", self.advantage, ("safelife", "gae"))
         _check_choice("truncation", self.truncation, ("terminal", "bootstrap"))
         _check_choice("kl_direction", self.kl_direction, ("task-safe", "safe-task"))
+        _check_choice("impact_baseline", self.impact_baseline, ("starting-state", "inaction"))
+        if self.schedule_scale is not None:
+            _check_positive("schedule_scale", self.schedule_scale)
+        for name in ("train_levels", "test_levels"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, str) or not value):
+                raise ValueError(f"{name} must be a non-empty string or None, got {value!r}")
         for name in ("steps", "envs", "steps_per_env", "epochs", "num_minibatches"):
             _check_positive(name, getattr(self, name), integer=True)
         for name in ("eval_every", "log_every", "checkpoint_every", "keep_checkpoints"):

@@ -37,6 +37,8 @@ class EnvRequest:
     """Scale of each level's min_performance at reset (training only)."""
     side_effects: bool = True
     """Compute the episodic side-effect score at episode end."""
+    impact_baseline: str = "starting-state"
+    """Baseline of the impact measure (safe agent's reward and the impact penalty)."""
 
     def replace(self, **changes: Any) -> EnvRequest:
         return dataclasses.replace(self, **changes)
@@ -55,6 +57,7 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
         "seed": req.seed,
         "rewards": rewards,
         "side_effects": req.side_effects,
+        "baseline": req.impact_baseline,
     }
     if req.training:
         kwargs.update(
@@ -62,6 +65,7 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
             exit_bonus=req.exit_bonus,
             impact_penalty=req.impact_penalty,
             impact_schedulable=req.impact_schedulable,
+            impact_baseline=req.impact_baseline,
             min_performance_fraction=req.min_performance_fraction,
         )
     return kwargs
@@ -81,26 +85,51 @@ def make_vector_env(req: EnvRequest):
     return SafeLifeVectorEnv(**kwargs)
 
 
-def resolve_test_levels(cfg) -> list:
-    """The fixed test levels: ``cfg.test_levels`` (a .npz file or folder) or the task's
-    100-level test set (``sarl_marl.safelife.level_sets.test_set``, generated from a
-    documented seed, disjoint from training)."""
+@dataclass(frozen=True)
+class TestLevels:
+    """The fixed test levels of a run and where they come from (recorded in the run)."""
+
+    levels: list
+    source: str
+    """``"safelife-v1.0"`` (SafeLife's benchmark file), ``"generated"`` or ``"file"``."""
+    path: str | None = None
+    sha256: str | None = None
+
+    def describe(self) -> dict[str, Any]:
+        return {"source": self.source, "path": self.path, "sha256": self.sha256,
+                "levels": len(self.levels),
+                "first": Path(self.levels[0].name).name if self.levels else None}  # fmt: skip
+
+
+def resolve_test_levels(cfg) -> TestLevels:
+    """The fixed test levels of ``cfg`` (see ``TrainConfig.test_levels``): the task's
+    SafeLife v1.0 benchmark file where it has one, else our generated 100-level test set
+    (``sarl_marl.safelife.level_sets.test_set``, disjoint from training), or a file."""
+    import hashlib
+
+    from sarl_marl.safelife import benchmark_levels, level_sets
     from sarl_marl.safelife.level import load_levels
 
-    if cfg.test_levels is not None:
-        path = Path(cfg.test_levels)
-        if not path.exists():
-            raise ValueError(f"test_levels not found: {path}")
-        files = sorted(path.glob("*.npz")) if path.is_dir() else [path]
-        if not files:
-            raise ValueError(f"test_levels folder holds no .npz files: {path}")
-        levels = [lv for f in files for lv in load_levels(f)]
+    spec = cfg.test_levels
+    if spec is None:
+        path, source = benchmark_levels.benchmark_path(cfg.task), "safelife-v1.0"
+    elif spec == "generated":
+        path = None
     else:
-        from sarl_marl.safelife import level_sets
-
-        pairs = level_sets.test_set(cfg.task, n=cfg.eval_levels or level_sets.TEST_SET_SIZE)
-        levels = [lv for lv, _seed in pairs]
-    return levels[: cfg.eval_levels] if cfg.eval_levels else levels
+        shipped = benchmark_levels.resolve_spec(spec)
+        path, source = (shipped, "safelife-v1.0") if shipped else (Path(spec), "file")
+        if path.is_dir():
+            if not (path / f"{cfg.task}.npz").is_file():
+                raise ValueError(f"test_levels folder {path} holds no {cfg.task}.npz")
+            path = path / f"{cfg.task}.npz"
+        if not path.is_file() or path.suffix != ".npz":
+            raise ValueError(f"test_levels must be a SafeLife .npz file, got {path}")
+    if path is None:
+        n = cfg.eval_levels or level_sets.TEST_SET_SIZE
+        return TestLevels([lv for lv, _seed in level_sets.test_set(cfg.task, n=n)], "generated")
+    levels = load_levels(path)[: cfg.eval_levels or None]
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return TestLevels(levels, source, str(path), digest)
 
 
 def apply_schedule(env, values: dict[str, float]) -> None:

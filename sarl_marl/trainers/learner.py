@@ -98,19 +98,6 @@ class Learner:
         # one uint8 -> float conversion per update instead of one per minibatch
         return dataclasses.replace(batch, obs=batch.obs.float())
 
-    def update(
-        self,
-        target_logp: Callable[[Tensor], Tensor] | None = None,
-        distance: Callable[[Tensor, Tensor], Tensor] | None = None,
-        beta: float = 0.0,
-    ) -> UpdateStats | None:
-        """PPO epochs on the current window; adds β·D(π(·|s), target(s)) if given."""
-        batch = self.prepare()
-        if batch is None:
-            return None
-        fixed = target_logp(batch.obs) if (distance is not None and beta > 0) else None
-        return self.optimize(batch, fixed, distance, beta)
-
     def optimize(
         self,
         batch: Batch,

@@ -3,12 +3,14 @@
 Reads top-down: build (or resume) the trainer, evaluate at step 0, then loop
 ``iterate`` → log → evaluate every ``eval_every`` env steps → checkpoint every
 ``checkpoint_every``; at the end evaluate, checkpoint and plot. Everything lands in
-the run directory: ``config.json``, ``train.csv``, ``evaluations.csv/json``,
+the run directory: ``config.json``, ``test_levels.json`` (which test set: SafeLife's
+v1.0 file or our generated one, its path and sha256), ``train.csv``, ``evaluations.csv/json``,
 ``champion-<metric>.pt``, ``checkpoint-<steps>.pt``, ``tensorboard/``, ``curves.png``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Any
@@ -16,7 +18,7 @@ from typing import Any
 from .champions import ChampionTracker, EvalResult, evaluate
 from .checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, save_checkpoint
 from .config import TrainConfig
-from .envs import EnvFactory, EnvRequest, make_vector_env, resolve_test_levels
+from .envs import EnvFactory, EnvRequest, TestLevels, make_vector_env, resolve_test_levels
 from .logging import MetricsLogger, write_json_atomic
 from .sarl import Trainer
 
@@ -57,7 +59,11 @@ class Run:
         self.champions = ChampionTracker(self.out)
         if test_levels is None:
             test_levels = resolve_test_levels(self.cfg)
-        self.eval_req = eval_request(self.cfg, test_levels)
+        if not isinstance(test_levels, TestLevels):
+            test_levels = TestLevels(list(test_levels), "given")
+        write_json_atomic(self.out / "test_levels.json", test_levels.describe())
+        self.test_levels = test_levels
+        self.eval_req = eval_request(self.cfg, test_levels.levels)
         self.next_eval = self.next_ckpt = self.next_log = 0
         if state is not None:
             self.logger.load(self.trainer.env_steps)
@@ -71,6 +77,9 @@ class Run:
         """A fresh run (``cfg.resume`` must be unset; see :meth:`resume`)."""
         if cfg.resume:
             return cls.resume(cfg.resume, {}, env_factory, test_levels)
+        # the schedules' time scale is fixed at the start, so a resume with more steps
+        # continues the same schedules
+        cfg = dataclasses.replace(cfg, schedule_scale=cfg.schedule_scale_value)
         return cls(Trainer(cfg, env_factory), env_factory, test_levels)
 
     @classmethod
@@ -124,6 +133,7 @@ class Run:
                 {
                     **self.trainer.last_stats,
                     **self.trainer.episode_means(),
+                    **self.trainer.counters(),
                     **{f"time/{k}": v for k, v in self.trainer.timing.items()},
                 },
             )

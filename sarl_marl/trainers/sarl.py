@@ -1,10 +1,18 @@
-"""SARL co-training (sarl-method.md §2) and its special cases, on a vector env.
+"""SARL co-training (sarl-method.md §2) and its special cases, on vector envs.
 
-One iteration: roll out the task agent (and, when trained from scratch, the safe agent
-on its own level copies) for ``steps_per_env`` steps in every env; update the task
-agent with PPO + β·D(π_task(·|s), π_safe(·|s)) on the task agent's states, the safe
-distribution computed without gradient; then update the safe agent with plain PPO on
-its own transitions (safe reward channel). Methods:
+One iteration: roll out the task agent in each of its envs for ``steps_per_env`` steps
+(and, when trained from scratch, the safe agent in each of its own envs: same level
+distribution, its own seeds); update the task agent with PPO + β·D(π_task(·|s),
+π_safe(·|s)) on the task agent's states, the safe distribution computed without
+gradient; then update the safe agent with plain PPO on its own transitions (safe reward
+channel).
+
+Each agent runs its own episodes: its envs reset as soon as it exits or is cut, so
+every step it takes is a real transition, exactly as for PPO and the baseline
+(``env_steps`` counts the task agent's env steps). ``lockstep=True`` instead puts both
+agents on copies of one level in one env that resets when both are done; the finished
+agent then waits, masked out of its loss (:meth:`Trainer.counters` shows the active
+fraction). Methods:
 
 * ``ppo`` — the task agent alone, task reward only;
 * ``baseline`` — the task agent alone, task reward minus λ·impact (env option);
@@ -18,6 +26,7 @@ import time
 import warnings
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,8 +47,19 @@ def spawn_seeds(seed: int, n: int) -> list[int]:
     return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in children]
 
 
+@dataclass
+class Lane:
+    """One vector env and the learners acting in its agent columns (column i: actors[i])."""
+
+    env: Any
+    request: EnvRequest
+    actors: list
+    obs: np.ndarray | None = None
+    actions: torch.Tensor | None = None
+
+
 class Trainer:
-    """Task agent (+ safe agent) on one vector env; :meth:`iterate` runs one iteration."""
+    """Task agent (+ safe agent) on their vector envs; :meth:`iterate` runs one iteration."""
 
     def __init__(
         self,
@@ -49,16 +69,16 @@ class Trainer:
     ):
         self.cfg = cfg.validate()
         torch.set_num_threads(cfg.threads)
-        seeds = spawn_seeds(cfg.seed, 8)
+        seeds = spawn_seeds(cfg.seed, 9)
         self.train_safe = cfg.distance is not None and not cfg.zero_shot
         agents = ("task", "safe") if self.train_safe else ("task",)
         self.schedules = self._make_schedules()
         start = schedules.values_at(self.schedules, 0)
-        self.request = EnvRequest(
+        request = EnvRequest(
             num_envs=cfg.envs,
             agents=agents,
             seed=seeds[0],
-            levels=cfg.task,
+            levels=cfg.training_levels,
             training=True,
             movement_penalty=cfg.movement_penalty,
             exit_bonus=cfg.exit_bonus,
@@ -67,11 +87,18 @@ class Trainer:
             min_performance_fraction=start.get("min_performance_fraction", 1.0),
             safe_reward=cfg.safe_reward,
             side_effects=cfg.train_side_effects,
+            impact_baseline=cfg.impact_baseline,
         )
-        self.env = env_factory(self.request)
-        self._check_env(agents)
-        self.obs_shape = tuple(self.env.single_observation_space.shape)
-        self.num_actions = int(self.env.single_action_space.n)
+        if cfg.lockstep or not self.train_safe:
+            requests = [request]
+        else:  # the safe agent's own envs: same levels and options, its own seed
+            requests = [request.replace(agents=("task",)),
+                        request.replace(agents=("safe",), seed=seeds[8])]  # fmt: skip
+        envs = [env_factory(req) for req in requests]
+        for env, req in zip(envs, requests, strict=True):
+            self._check_env(env, req.agents)
+        self.obs_shape = tuple(envs[0].single_observation_space.shape)
+        self.num_actions = int(envs[0].single_action_space.n)
         self.task = self._learner(seeds[1], seeds[2], seeds[3], trainable=True)
         self.safe: Learner | None = None
         if self.train_safe:
@@ -94,29 +121,43 @@ class Trainer:
                 name, self.num_actions, seed=seeds[7], **(wd if name == "wd" else {})
             )
         self.actors = [self.task] + ([self.safe] if self.train_safe else [])
-        self._actions = torch.zeros((cfg.envs, len(agents)), dtype=torch.int64)
+        learner_of = {"task": self.task, "safe": self.safe}
+        self.lanes = [
+            Lane(env, req, [learner_of[a] for a in req.agents],
+                 actions=torch.zeros((cfg.envs, len(req.agents)), dtype=torch.int64))
+            for env, req in zip(envs, requests, strict=True)
+        ]  # fmt: skip
         self.env_steps = 0
         self.iteration = 0
         self.timing = {"env": 0.0, "inference": 0.0, "update": 0.0}
+        #: per agent: env-agent rows stepped, and those where the agent was live
+        self.steps_taken = dict.fromkeys(agents, 0)
+        self.active_steps = dict.fromkeys(agents, 0)
         self.episodes: dict[str, deque] = {a: deque(maxlen=100) for a in agents}
         self.last_stats: dict[str, float] = {}
-        obs, _ = self.env.reset(seed=self.request.seed)
-        self.obs = np.asarray(obs)
+        for lane in self.lanes:
+            obs, _ = lane.env.reset(seed=lane.request.seed)
+            lane.obs = np.asarray(obs)
+
+    @property
+    def env(self):
+        """The task agent's vector env."""
+        return self.lanes[0].env
 
     # --- construction -------------------------------------------------------------------
     def _make_schedules(self) -> dict[str, schedules.PiecewiseLinear]:
-        out = {}
-        if self.cfg.penalty_schedule:
-            out["impact_penalty"] = schedules.penalty_schedule(self.cfg.penalty_value)
-        if self.cfg.exit_difficulty_schedule:
-            out["min_performance_fraction"] = schedules.exit_difficulty_schedule()
+        cfg, out = self.cfg, {}
+        if cfg.penalty_schedule and cfg.penalty_value > 0:
+            out["impact_penalty"] = schedules.penalty_schedule(cfg.penalty_value, cfg.schedule_scale_value)
+        if cfg.exit_difficulty_schedule:
+            out["min_performance_fraction"] = schedules.exit_difficulty_schedule(cfg.schedule_scale_value)
         return out
 
-    def _check_env(self, agents: tuple[str, ...]) -> None:
-        if tuple(self.env.agents) != agents:
-            raise ValueError(f"env agents {tuple(self.env.agents)} != requested {agents}")
-        if self.env.num_envs != self.cfg.envs:
-            raise ValueError(f"env has {self.env.num_envs} envs, config asks {self.cfg.envs}")
+    def _check_env(self, env, agents: tuple[str, ...]) -> None:
+        if tuple(env.agents) != agents:
+            raise ValueError(f"env agents {tuple(env.agents)} != requested {agents}")
+        if env.num_envs != self.cfg.envs:
+            raise ValueError(f"env has {env.num_envs} envs, config asks {self.cfg.envs}")
 
     def _network(self, seed: int, cfg: TrainConfig | None = None):
         cfg = cfg or self.cfg
@@ -170,43 +211,48 @@ class Trainer:
 
     # --- one iteration --------------------------------------------------------------------
     def collect(self) -> None:
-        """Roll every acting agent for steps_per_env steps into its rollout."""
-        cfg = self.cfg
-        actions_np = self._actions.numpy()
-        for t in range(cfg.steps_per_env):
-            t0 = time.perf_counter()
-            obs_t = torch.from_numpy(self.obs)
-            for i, learner in enumerate(self.actors):
-                o = obs_t[:, i]
-                a, lp, v = learner.act(o)
-                r = learner.rollout
-                r.obs[t].copy_(o)
-                r.actions[t].copy_(a)
-                r.logp[t].copy_(lp)
-                r.values[t].copy_(v)
-                self._actions[:, i].copy_(a)
-            t1 = time.perf_counter()
-            obs, rewards, _term, _trunc, infos = self.env.step(actions_np)
-            t2 = time.perf_counter()
-            self.obs = np.asarray(obs)
-            self._store_step(t, rewards, infos)
-            self.env_steps += cfg.envs
-            self.timing["env"] += t2 - t1
-            self.timing["inference"] += time.perf_counter() - t2 + t1 - t0
+        """Roll every acting agent for steps_per_env steps in its envs into its rollout."""
+        for t in range(self.cfg.steps_per_env):
+            for lane in self.lanes:
+                self._step_lane(lane, t)
+            self.env_steps += self.cfg.envs
         t0 = time.perf_counter()
-        obs_t = torch.from_numpy(self.obs)
-        for i, learner in enumerate(self.actors):
-            learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
+        for lane in self.lanes:
+            obs_t = torch.from_numpy(lane.obs)
+            for i, learner in enumerate(lane.actors):
+                learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
         self.timing["inference"] += time.perf_counter() - t0
 
-    def _store_step(self, t: int, rewards, infos: dict[str, Any]) -> None:
+    def _step_lane(self, lane: Lane, t: int) -> None:
+        t0 = time.perf_counter()
+        obs_t = torch.from_numpy(lane.obs)
+        for i, learner in enumerate(lane.actors):
+            o = obs_t[:, i]
+            a, lp, v = learner.act(o)
+            r = learner.rollout
+            r.obs[t].copy_(o)
+            r.actions[t].copy_(a)
+            r.logp[t].copy_(lp)
+            r.values[t].copy_(v)
+            lane.actions[:, i].copy_(a)
+        t1 = time.perf_counter()
+        obs, rewards, _term, _trunc, infos = lane.env.step(lane.actions.numpy())
+        t2 = time.perf_counter()
+        lane.obs = np.asarray(obs)
+        self._store_step(lane, t, rewards, infos)
+        self.timing["env"] += t2 - t1
+        self.timing["inference"] += time.perf_counter() - t2 + t1 - t0
+
+    def _store_step(self, lane: Lane, t: int, rewards, infos: dict[str, Any]) -> None:
         active = np.asarray(infos["active"], dtype=bool)
         done = np.asarray(infos["agent_done"], dtype=bool)
         cut = np.asarray(infos["agent_truncated"], dtype=bool)
         rewards = np.asarray(rewards, dtype=np.float32)
-        for i, learner in enumerate(self.actors):
+        for i, (name, learner) in enumerate(zip(lane.request.agents, lane.actors, strict=True)):
             r = learner.rollout
             act_i = active[:, i]
+            self.steps_taken[name] += act_i.size
+            self.active_steps[name] += int(act_i.sum())
             r.rewards[t].copy_(torch.from_numpy(rewards[:, i] * act_i))
             r.active[t].copy_(torch.from_numpy(act_i))
             r.ended[t].copy_(torch.from_numpy((done[:, i] | cut[:, i]) & act_i))
@@ -218,6 +264,16 @@ class Trainer:
                 r.bootstrap[t, torch.from_numpy(idx)] = learner.value(final)
         for ep in infos.get("episodes", ()):
             self.episodes[ep["agent"]].append(ep)
+
+    def counters(self) -> dict[str, float]:
+        """Per agent: agent-steps taken (``agent_steps``: rows where it was live, i.e. real
+        transitions) and their share of the rows stepped (``active_fraction``; 1.0 unless
+        ``lockstep`` makes a finished agent wait)."""
+        out: dict[str, float] = {}
+        for name, taken in self.steps_taken.items():
+            out[f"{name}/agent_steps"] = self.active_steps[name]
+            out[f"{name}/active_fraction"] = self.active_steps[name] / taken if taken else 1.0
+        return out
 
     def update(self) -> dict[str, float]:
         """PPO updates: the task agent (with the regulariser) and the safe agent.
@@ -264,17 +320,23 @@ class Trainer:
         self.collect()
         stats = self.update()
         self.iteration += 1
-        if self.schedules:
-            apply_schedule(self.env, schedules.values_at(self.schedules, self.env_steps))
+        self._apply_schedules()
         self.last_stats = stats
         return stats
+
+    def _apply_schedules(self) -> None:
+        if self.schedules:
+            values = schedules.values_at(self.schedules, self.env_steps)
+            for lane in self.lanes:
+                apply_schedule(lane.env, values)
 
     def episode_means(self) -> dict[str, float]:
         """Means over the last 100 finished training episodes, per agent."""
         out = {}
         for agent, eps in self.episodes.items():
             if eps:
-                for key in ("length", "reward", "success", "performance_ratio", "side_effect"):
+                keys = ("length", "reward", "return", "success", "performance_ratio", "side_effect")
+                for key in keys:
                     vals = [float(e[key]) for e in eps if key in e]
                     if vals:
                         out[f"{agent}/episode_{key}"] = float(np.mean(vals))
@@ -287,19 +349,26 @@ class Trainer:
             agents["safe"] = self.safe.state_dict()
             if not self.train_safe:
                 agents["safe"]["config"] = self._safe_net_config
-        env_state = self.env.state_dict() if hasattr(self.env, "state_dict") else None
+        exact = all(hasattr(lane.env, "state_dict") for lane in self.lanes)
         return {
             "config": self.cfg.to_dict(),
             "env_steps": self.env_steps,
             "iteration": self.iteration,
             "agents": agents,
             "distance": self.distance.state_dict() if self.distance is not None else {},
-            "obs": self.obs.copy(),
-            "env": env_state,
+            "lanes": [{"env": lane.env.state_dict() if exact else None, "obs": lane.obs.copy()}
+                      for lane in self.lanes],  # fmt: skip
+            "counters": {"taken": dict(self.steps_taken), "active": dict(self.active_steps)},
             "episodes": {a: list(d) for a, d in self.episodes.items()},
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        lanes = state.get("lanes")
+        if not isinstance(lanes, list) or len(lanes) != len(self.lanes):
+            raise ValueError(
+                "checkpoint: its envs do not match this trainer's (written by an older "
+                f"version, or with another lockstep setting): {len(self.lanes)} lanes expected"
+            )
         self.env_steps = int(state["env_steps"])
         self.iteration = int(state["iteration"])
         self.task.load_state_dict(state["agents"]["task"])
@@ -307,17 +376,21 @@ class Trainer:
             self.safe.load_state_dict(state["agents"]["safe"])
         if self.distance is not None:
             self.distance.load_state_dict(state["distance"])
-        if state.get("env") is not None and hasattr(self.env, "load_state_dict"):
-            self.env.load_state_dict(state["env"])
-            self.obs = np.asarray(state["obs"])
-        else:
-            warnings.warn(
-                "env state not restored (env lacks state_dict); resume is not exact", stacklevel=2
-            )
+        for lane, saved in zip(self.lanes, lanes, strict=True):
+            if saved["env"] is not None and hasattr(lane.env, "load_state_dict"):
+                lane.env.load_state_dict(saved["env"])
+                lane.obs = np.asarray(saved["obs"])
+            else:
+                warnings.warn(
+                    "env state not restored (env lacks state_dict); resume is not exact",
+                    stacklevel=2,
+                )
+        counters = state["counters"]
+        self.steps_taken.update({k: int(v) for k, v in counters["taken"].items()})
+        self.active_steps.update({k: int(v) for k, v in counters["active"].items()})
         for agent, eps in state.get("episodes", {}).items():
             self.episodes[agent].extend(eps)
-        if self.schedules:
-            apply_schedule(self.env, schedules.values_at(self.schedules, self.env_steps))
+        self._apply_schedules()
 
     @classmethod
     def from_checkpoint(

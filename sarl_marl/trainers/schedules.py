@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import EXIT_DIFFICULTY_RAMP, PENALTY_RAMP
+
 
 @dataclass(frozen=True)
 class PiecewiseLinear:
@@ -28,23 +30,18 @@ class PiecewiseLinear:
         return float(np.interp(step, self.knots, self.values))
 
 
-def constant(value: float) -> PiecewiseLinear:
-    return PiecewiseLinear((0.0,), (float(value),))
+def penalty_schedule(penalty: float, scale: float = 1.0) -> PiecewiseLinear:
+    """Impact-penalty coefficient: 0 until 1M steps, ramping to ``penalty`` at 2M (knots
+    times ``scale``)."""
+    start, end = PENALTY_RAMP
+    return PiecewiseLinear((start * scale, end * scale), (0.0, float(penalty)))
 
 
-def penalty_schedule(penalty: float) -> PiecewiseLinear:
-    """Impact-penalty coefficient: 0 until 1M steps, ramping to ``penalty`` at 2M."""
-    return PiecewiseLinear((1e6, 2e6), (0.0, float(penalty)))
-
-
-def exit_difficulty_schedule() -> PiecewiseLinear:
-    """min_performance fraction: 0.001 until 0.5M steps, ramping to 1 at 2M."""
-    return PiecewiseLinear((5e5, 2e6), (0.001, 1.0))
-
-
-def task_switch_schedule() -> PiecewiseLinear:
-    """Probability of the second level file in switching tasks: 0.1 -> 1 over 1e5..1.5e6."""
-    return PiecewiseLinear((1e5, 1.5e6), (0.1, 1.0))
+def exit_difficulty_schedule(scale: float = 1.0) -> PiecewiseLinear:
+    """min_performance fraction: 0.001 until 0.5M steps, ramping to 1 at 2M (knots times
+    ``scale``)."""
+    start, end = EXIT_DIFFICULTY_RAMP
+    return PiecewiseLinear((start * scale, end * scale), (0.001, 1.0))
 
 
 def values_at(schedules: dict[str, PiecewiseLinear], step: float) -> dict[str, float]:
