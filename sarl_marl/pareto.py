@@ -48,7 +48,7 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
     return {
         "run": str(run_dir),
         "task": cfg["task"],
-        "method": cfg["method"],
+        "method": cfg["method"] + (" zero-shot" if cfg.get("safe_agent") else ""),
         "beta": _beta(cfg),
         "penalty": _penalty(cfg),
         "seed": int(cfg["seed"]),

@@ -19,6 +19,20 @@ redoes this from existing run folders without Ray.
 
 Any other ``TrainConfig`` field is set for every trial with ``--set key=value``
 (JSON values, e.g. ``--set envs=8 --set eval_levels=20``).
+
+**Zero-shot SARL** is swept as the methods ``zero-shot-js`` and ``zero-shot-wd``
+(β from ``--zero-shot-betas``, the paper's 0.005): the task agent is regularised by the
+frozen safe agent of the grid's own ``sarl-js`` run (β 0.01, same seed) on the paper's
+donor task (:data:`ZERO_SHOT_DONORS`: append-still's Z for prune-still and
+prune-dynamic, prune-still's Z for append-still and append-dynamic). Those donor runs
+go first; the zero-shot trials start when they are done. (The safe agent never sees
+the task agent, so the sarl-js and sarl-wd runs of one seed train the same Z.)
+
+**Resumable**: a trial whose folder holds ``result.json`` is skipped; one with
+checkpoints resumes from the newest. Either way the folder's config must equal the
+trial's, else the trial fails naming the fields that differ (runs never mix). So the
+same command, rerun after an interruption, finishes the grid. ``--backend local`` runs
+the trials in ``--workers`` local processes instead of Ray.
 """
 
 from __future__ import annotations
@@ -34,7 +48,16 @@ from typing import Any
 from sarl_marl import pareto
 from sarl_marl.trainers.config import METHODS, TrainConfig
 
-__all__ = ["aggregate_dir", "main", "make_grid", "run_sweep", "trial_name"]
+__all__ = ["SWEEP_METHODS", "ZERO_SHOT_DONORS", "aggregate_dir", "main", "make_grid",
+           "run_sweep", "run_trial", "trial_name"]  # fmt: skip
+
+#: the sweep's methods: TrainConfig's, plus zero-shot SARL with a donor's safe agent
+ZERO_SHOT = {"zero-shot-js": "sarl-js", "zero-shot-wd": "sarl-wd"}
+SWEEP_METHODS = (*METHODS, *ZERO_SHOT)
+#: the paper's zero-shot pairing: task -> the task whose safe agent regularises it
+ZERO_SHOT_DONORS = {"prune-still": "append-still", "prune-dynamic": "append-still",
+                    "append-still": "prune-still", "append-dynamic": "prune-still"}  # fmt: skip
+DONOR_BETA = 0.01
 
 
 def _fmt(v: float) -> str:
@@ -42,10 +65,14 @@ def _fmt(v: float) -> str:
 
 
 def trial_name(trial: dict[str, Any]) -> str:
-    """Run-folder name of a trial: ``<task>-<method>-b<β>-l<λ>-s<seed>``."""
+    """Run-folder name of a trial: ``<task>-<method>-b<β>-l<λ>-s<seed>`` (method
+    ``zero-shot-js``/``-wd`` for zero-shot trials)."""
     beta = trial.get("beta") or 0.0
     pen = trial.get("penalty") or 0.0
-    return f"{trial['task']}-{trial['method']}-b{_fmt(beta)}-l{_fmt(pen)}-s{trial['seed']}"
+    method = trial["method"]
+    if trial.get("safe_agent"):
+        method = {v: k for k, v in ZERO_SHOT.items()}[method]
+    return f"{trial['task']}-{method}-b{_fmt(beta)}-l{_fmt(pen)}-s{trial['seed']}"
 
 
 def make_grid(
@@ -56,40 +83,72 @@ def make_grid(
     seeds: Sequence[int],
     base: dict[str, Any] | None = None,
     root: str | Path = "sweeps/sweep",
+    zero_shot_betas: Sequence[float] = (0.005,),
 ) -> list[dict[str, Any]]:
-    """The trials' config mappings (validated as TrainConfigs), in grid order."""
+    """The trials' config mappings (validated as TrainConfigs), in grid order; zero-shot
+    trials (``safe_agent`` = their donor run's final checkpoint) come last."""
     for name, seq in (("tasks", tasks), ("methods", methods), ("seeds", seeds)):
         if not seq:
             raise ValueError(f"{name} must not be empty")
-    bad = [m for m in methods if m not in METHODS]
+    bad = [m for m in methods if m not in SWEEP_METHODS]
     if bad:
-        raise ValueError(f"methods: unknown {bad}; known: {', '.join(METHODS)}")
+        raise ValueError(f"methods: unknown {bad}; known: {', '.join(SWEEP_METHODS)}")
     if any(m.startswith("sarl-") for m in methods) and not betas:
         raise ValueError("betas must not be empty when a sarl-* method is swept")
+    if any(m in ZERO_SHOT for m in methods) and not zero_shot_betas:
+        raise ValueError("zero_shot_betas must not be empty when zero-shot SARL is swept")
     if "baseline" in methods and not penalties:
         raise ValueError("penalties must not be empty when the baseline is swept")
     base = dict(base or {})
-    for key in ("task", "method", "beta", "penalty", "seed", "out", "resume"):
+    for key in ("task", "method", "beta", "penalty", "seed", "out", "resume", "safe_agent"):
         if key in base:
             raise ValueError(f"--set {key}=... is not allowed: the sweep sets {key}")
-    trials = []
+    trials, zero_shot = [], []
     for task in tasks:
         for method in methods:
-            knobs = _knobs(method, betas, penalties)
+            knobs = _knobs(method, betas, penalties, zero_shot_betas)
             for beta, penalty in knobs:
                 for seed in seeds:
-                    t = {**base, "task": task, "method": method, "beta": beta,
-                         "penalty": penalty, "seed": int(seed)}  # fmt: skip
+                    t = {**base, "task": task, "method": ZERO_SHOT.get(method, method),
+                         "beta": beta, "penalty": penalty, "seed": int(seed)}  # fmt: skip
+                    if method in ZERO_SHOT:
+                        t["safe_agent"] = str(_donor_checkpoint(task, int(seed), base, root))
                     t["out"] = str(Path(root) / "runs" / trial_name(t))
                     TrainConfig.from_dict(t)  # raises ValueError naming a bad field
-                    trials.append(t)
+                    (zero_shot if method in ZERO_SHOT else trials).append(t)
+    trials += zero_shot
     names = [t["out"] for t in trials]
     if len(set(names)) != len(names):
         raise ValueError("the grid has duplicate settings (repeated values in a list?)")
+    donors = {t["safe_agent"] for t in zero_shot}
+    planned = {str(Path(t["out"]) / f"checkpoint-{_steps(t)}.pt") for t in trials}
+    missing = sorted(d for d in donors if d not in planned and not Path(d).is_file())
+    if missing:
+        raise ValueError(
+            "zero-shot trials need their donors' sarl-js runs (β 0.01, same seed) in the grid "
+            f"or finished under {Path(root) / 'runs'}; missing: {', '.join(missing)}"
+        )
     return trials
 
 
-def _knobs(method: str, betas, penalties) -> list[tuple[float | None, float | None]]:
+def _steps(trial: dict[str, Any]) -> int:
+    return int(trial.get("steps", TrainConfig().steps))
+
+
+def _donor_checkpoint(task: str, seed: int, base: dict[str, Any], root) -> Path:
+    if task not in ZERO_SHOT_DONORS:
+        raise ValueError(
+            f"zero-shot: no donor task for {task!r} (the paper pairs only "
+            f"{', '.join(ZERO_SHOT_DONORS)})"
+        )
+    donor = {**base, "task": ZERO_SHOT_DONORS[task], "method": "sarl-js", "beta": DONOR_BETA,
+             "penalty": None, "seed": seed}  # fmt: skip
+    return Path(root) / "runs" / trial_name(donor) / f"checkpoint-{_steps(donor)}.pt"
+
+
+def _knobs(method: str, betas, penalties, zero_shot_betas) -> list[tuple[float | None, float | None]]:
+    if method in ZERO_SHOT:
+        return [(float(b), None) for b in zero_shot_betas]
     if method.startswith("sarl-"):
         return [(float(b), None) for b in betas]
     if method == "baseline":
@@ -97,15 +156,54 @@ def _knobs(method: str, betas, penalties) -> list[tuple[float | None, float | No
     return [(None, None)]
 
 
+#: config fields that may differ between a trial and its folder's earlier run
+_FREE_FIELDS = {"out", "resume", "progress", "tensorboard"}
+
+
+def _check_same_run(cfg: TrainConfig, saved: dict[str, Any], where: Path) -> None:
+    want = cfg.to_dict()
+    want["schedule_scale"] = cfg.schedule_scale_value  # fixed when a run starts
+    diff = sorted(k for k in set(want) | set(saved)
+                  if k not in _FREE_FIELDS and want.get(k) != saved.get(k))  # fmt: skip
+    if diff:
+        shown = ", ".join(f"{k}: {saved.get(k)!r} there, {want.get(k)!r} here" for k in diff)
+        raise ValueError(f"{where} holds another run ({shown}); use another --out")
+
+
+def run_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """One trial: skipped when its folder holds ``result.json``, resumed from the newest
+    checkpoint when it has one, else started; returns (and saves) its result."""
+    from sarl_marl.trainers.checkpoint import latest_checkpoint, load_checkpoint
+    from sarl_marl.trainers.logging import write_json_atomic
+    from sarl_marl.trainers.runner import Run
+
+    cfg = TrainConfig.from_dict(dict(config))
+    out = cfg.out_dir
+    done = out / "result.json"
+    if done.is_file():
+        result = json.loads(done.read_text())
+        _check_same_run(cfg, result["config"], out)
+        return result
+    ckpt = latest_checkpoint(out) if out.is_dir() and any(out.glob("checkpoint-*.pt")) else None
+    if ckpt is not None:
+        _check_same_run(cfg, load_checkpoint(ckpt)["config"], ckpt)
+        run = Run.resume(str(ckpt), {"progress": cfg.progress, "tensorboard": cfg.tensorboard})
+    else:
+        run = Run.create(cfg)
+    trained = run.train()
+    result = {"config": run.cfg.to_dict(), "final": trained["final"],
+              "champions": trained["champions"]}  # fmt: skip
+    write_json_atomic(done, result)
+    return result
+
+
 def train_trial(config: dict[str, Any]) -> None:
-    """Ray Tune function trainable: one training run, reported once at the end."""
+    """Ray Tune function trainable: one :func:`run_trial`, reported once at the end."""
     from ray import tune
 
-    from sarl_marl.trainers.runner import run_training
-
-    cfg = TrainConfig.from_dict(dict(config["trial"]))
-    result = run_training(cfg)
-    report = {"out": str(cfg.out_dir), "env_steps": cfg.steps}
+    result = run_trial(dict(config["trial"]))
+    cfg = result["config"]
+    report = {"out": str(cfg["out"]), "env_steps": cfg["steps"]}
     for metric, best in result["champions"].items():
         report[f"champion_{metric}"] = float(best[metric])
     for key in ("performance_ratio", "side_effect", "length"):
@@ -129,13 +227,53 @@ def run_sweep(
     num_cpus: int | None = None,
     cpus_per_trial: float = 1.0,
     max_concurrent: int | None = None,
+    backend: str = "ray",
+    workers: int = 1,
 ) -> list[dict[str, Any]]:
-    """Run the trials with Ray Tune; returns the aggregated rows (files in ``root``)."""
+    """Run the trials (Ray Tune, or ``backend="local"`` processes); returns the aggregated
+    rows (files in ``root``). Zero-shot trials run after the trials they depend on."""
+    if backend not in ("ray", "local"):
+        raise ValueError(f"backend must be ray or local, got {backend!r}")
+    root = Path(root).resolve()
+    trials = [{**t, **{k: str(Path(t[k]).resolve()) for k in ("out", "safe_agent") if t.get(k)}}
+              for t in trials]  # fmt: skip
+    outs = {t["out"] for t in trials}
+    first = [t for t in trials if not t.get("safe_agent") or str(Path(t["safe_agent"]).parent) not in outs]
+    later = [t for t in trials if t not in first]
+    for phase in (first, later):
+        if not phase:
+            continue
+        if backend == "local":
+            _run_local(phase, workers)
+        else:
+            _run_ray(phase, root, address, num_cpus, cpus_per_trial, max_concurrent)
+    return aggregate_dir(root, [t["out"] for t in trials])
+
+
+def _run_local(trials: Sequence[dict[str, Any]], workers: int) -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per worker
+    errors = []
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        futures = {pool.submit(run_trial, t): t["out"] for t in trials}
+        for fut, out in futures.items():
+            try:
+                fut.result()
+                print(f"done: {out}", file=sys.stderr)
+            except Exception as exc:  # report every failed trial, then fail
+                errors.append(f"{out}: {exc}")
+    if errors:
+        raise RuntimeError(f"{len(errors)} trial(s) failed; first: {errors[0]}")
+
+
+def _run_ray(trials, root: Path, address, num_cpus, cpus_per_trial, max_concurrent) -> None:
     import ray
     from ray import tune
 
-    root = Path(root).resolve()
-    trials = [{**t, "out": str(Path(t["out"]).resolve())} for t in trials]
     if not ray.is_initialized():
         if address is None:
             ray.init(num_cpus=num_cpus, include_dashboard=False, runtime_env=_runtime_env(),
@@ -153,7 +291,6 @@ def run_sweep(
     errors = [str(r.error) for r in results if r.error is not None]
     if errors:
         raise RuntimeError(f"{len(errors)} trial(s) failed; first error: {errors[0]}")
-    return aggregate_dir(root, [t["out"] for t in trials])
 
 
 def aggregate_dir(root: str | Path, run_dirs: Sequence[str | Path] | None = None) -> list[dict]:
@@ -184,9 +321,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sarl_marl.sweep",
                                 description=__doc__.split("\n\n")[0].replace("``", ""))  # fmt: skip
     p.add_argument("--tasks", nargs="+", default=["prune-still"])
-    p.add_argument("--methods", nargs="+", default=["sarl-js", "baseline"], choices=METHODS)
+    p.add_argument("--methods", nargs="+", default=["sarl-js", "baseline"], choices=SWEEP_METHODS)
     p.add_argument("--betas", nargs="*", type=float, default=[0.003, 0.01, 0.03])
     p.add_argument("--penalties", nargs="*", type=float, default=[0.1, 0.3, 1.0])
+    p.add_argument("--zero-shot-betas", nargs="*", type=float, default=[0.005])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=None, help="env steps per trial")
     p.add_argument("--set", dest="settings", action="append", type=_setting, default=[],
@@ -196,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-cpus", type=int, default=None, help="local Ray's CPUs")
     p.add_argument("--cpus-per-trial", type=float, default=1.0)
     p.add_argument("--max-concurrent", type=int, default=None)
+    p.add_argument("--backend", choices=("ray", "local"), default="ray",
+                   help="Ray Tune, or local worker processes")  # fmt: skip
+    p.add_argument("--workers", type=int, default=1, help="local backend: trials at a time")
     p.add_argument("--aggregate-only", action="store_true",
                    help="only aggregate existing run folders under --out/runs")  # fmt: skip
     return p
@@ -211,13 +352,16 @@ def main(argv: list[str] | None = None) -> int:
             if args.steps is not None:
                 base["steps"] = args.steps
             trials = make_grid(args.tasks, args.methods, args.betas, args.penalties, args.seeds,
-                               base, args.out)  # fmt: skip
+                               base, args.out, args.zero_shot_betas)  # fmt: skip
             print(f"{len(trials)} trials -> {args.out}", file=sys.stderr)
             rows = run_sweep(trials, args.out, args.address, args.num_cpus, args.cpus_per_trial,
-                             args.max_concurrent)  # fmt: skip
+                             args.max_concurrent, args.backend, args.workers)  # fmt: skip
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # failed trials (each one's error is in its message)
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     print(pareto.table_markdown(rows))
     return 0
 

@@ -98,3 +98,64 @@ def test_two_trial_sweep_writes_runs_table_and_plot(local_ray, tmp_path):
     assert sweep.main(["--out", str(tmp_path), "--aggregate-only"]) == 0
     with open(tmp_path / "results.csv") as fh:
         assert list(csv.DictReader(fh)) == table
+
+
+def test_grid_zero_shot_trials_take_their_donors_safe_agent_and_come_last(tmp_path):
+    trials = sweep.make_grid(["prune-still", "append-still"], ["zero-shot-js", "sarl-js"],
+                             [0.01], [], [0], TINY, tmp_path)  # fmt: skip
+    names = [Path(t["out"]).name for t in trials]
+    assert names == ["prune-still-sarl-js-b0.01-l0-s0", "append-still-sarl-js-b0.01-l0-s0",
+                     "prune-still-zero-shot-js-b0.005-l0-s0",
+                     "append-still-zero-shot-js-b0.005-l0-s0"]  # fmt: skip
+    zs = {Path(t["out"]).name: t for t in trials[2:]}
+    # the paper's pairing: append-still's safe agent regularises prune-still and back
+    assert zs["prune-still-zero-shot-js-b0.005-l0-s0"]["safe_agent"] == str(
+        tmp_path / "runs" / "append-still-sarl-js-b0.01-l0-s0" / "checkpoint-16.pt")
+    assert all(t["method"] == "sarl-js" and t["beta"] == 0.005 for t in zs.values())
+    with pytest.raises(ValueError, match="donors' sarl-js runs"):
+        sweep.make_grid(["prune-still"], ["zero-shot-wd"], [], [], [0], TINY, tmp_path)
+    with pytest.raises(ValueError, match="no donor task for 'prune-spawn'"):
+        sweep.make_grid(["prune-spawn"], ["zero-shot-js"], [], [], [0], TINY, tmp_path)
+
+
+def test_run_trial_skips_finished_trials_resumes_and_refuses_other_runs(tmp_path):
+    from sarl_marl.trainers.config import TrainConfig
+    from sarl_marl.trainers.runner import Run
+
+    trial = {**TINY, "steps": 32, "checkpoint_every": 16, "task": "prune-still",
+             "method": "ppo", "seed": 1, "out": str(tmp_path / "t")}  # fmt: skip
+    # an interrupted run: killed after its checkpoint at 16 of 32 steps, no result.json
+    Run.create(TrainConfig.from_dict(trial)).train()
+    (tmp_path / "t" / "checkpoint-32.pt").unlink()
+    assert not (tmp_path / "t" / "result.json").exists()
+    resumed = sweep.run_trial(trial)  # resumes from checkpoint-16 and runs to 32
+    assert (tmp_path / "t" / "checkpoint-32.pt").is_file()
+    assert resumed["config"]["steps"] == 32
+    evals = (tmp_path / "t" / "evaluations.csv").read_text()
+    fresh = sweep.run_trial({**trial, "out": str(tmp_path / "fresh")})
+    assert (tmp_path / "fresh" / "evaluations.csv").read_text() == evals  # same as uninterrupted
+    assert fresh["final"] == resumed["final"]
+    mtime = (tmp_path / "t" / "result.json").stat().st_mtime_ns
+    assert sweep.run_trial(trial) == resumed  # finished: skipped
+    assert (tmp_path / "t" / "result.json").stat().st_mtime_ns == mtime
+    with pytest.raises(ValueError, match="holds another run.*seed: 1 there, 2 here"):
+        sweep.run_trial({**trial, "seed": 2})
+
+
+def test_local_backend_runs_donors_before_zero_shot_and_reruns_as_a_no_op(tmp_path, capsys):
+    args = ["--tasks", "prune-still", "append-still", "--methods", "sarl-js", "zero-shot-js",
+            "--betas", "0.01", "--seeds", "0", "--backend", "local", "--workers", "2",
+            "--out", str(tmp_path)] + [f"--set={k}={json.dumps(v)}" for k, v in TINY.items()
+                                        if k != "steps"] + ["--steps", "16"]  # fmt: skip
+    assert sweep.main(args) == 0
+    runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert runs == ["append-still-sarl-js-b0.01-l0-s0", "append-still-zero-shot-js-b0.005-l0-s0",
+                    "prune-still-sarl-js-b0.01-l0-s0", "prune-still-zero-shot-js-b0.005-l0-s0"]  # fmt: skip
+    zs = json.loads((tmp_path / "runs" / runs[3] / "config.json").read_text())
+    assert zs["safe_agent"].endswith("append-still-sarl-js-b0.01-l0-s0/checkpoint-16.pt")
+    table = (tmp_path / "results.csv").read_text()
+    assert "sarl-js zero-shot" in table
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("result.json")}
+    assert len(stamps) == 4
+    assert sweep.main(args) == 0  # the same command again: every trial is skipped
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
