@@ -161,21 +161,24 @@ _FREE_FIELDS = {"out", "resume", "progress", "tensorboard"}
 
 
 def _check_same_run(cfg: TrainConfig, saved: dict[str, Any], where: Path) -> None:
+    from sarl_marl.trainers.runner import config_diff
+
     want = cfg.to_dict()
     want["schedule_scale"] = cfg.schedule_scale_value  # fixed when a run starts
-    diff = sorted(k for k in set(want) | set(saved)
-                  if k not in _FREE_FIELDS and want.get(k) != saved.get(k))  # fmt: skip
+    diff = config_diff(saved, want, _FREE_FIELDS)
     if diff:
-        shown = ", ".join(f"{k}: {saved.get(k)!r} there, {want.get(k)!r} here" for k in diff)
-        raise ValueError(f"{where} holds another run ({shown}); use another --out")
+        raise ValueError(f"{where} holds another run (there vs here: {diff}); use another --out")
 
 
 def run_trial(config: dict[str, Any]) -> dict[str, Any]:
     """One trial: skipped when its folder holds ``result.json``, resumed from the newest
-    checkpoint when it has one, else started; returns (and saves) its result."""
+    checkpoint when it has one, else started (a start that died before its first
+    checkpoint is started again); returns (and saves) its result."""
+    import shutil
+
     from sarl_marl.trainers.checkpoint import latest_checkpoint, load_checkpoint
     from sarl_marl.trainers.logging import write_json_atomic
-    from sarl_marl.trainers.runner import Run
+    from sarl_marl.trainers.runner import Run, holds_run
 
     cfg = TrainConfig.from_dict(dict(config))
     out = cfg.out_dir
@@ -184,11 +187,15 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
         result = json.loads(done.read_text())
         _check_same_run(cfg, result["config"], out)
         return result
-    ckpt = latest_checkpoint(out) if out.is_dir() and any(out.glob("checkpoint-*.pt")) else None
-    if ckpt is not None:
+    if any(out.glob("checkpoint-*.pt")):
+        ckpt = latest_checkpoint(out)
         _check_same_run(cfg, load_checkpoint(ckpt)["config"], ckpt)
         run = Run.resume(str(ckpt), {"progress": cfg.progress, "tensorboard": cfg.tensorboard})
     else:
+        if holds_run(out):  # started, but killed before its first checkpoint
+            if (out / "config.json").is_file():
+                _check_same_run(cfg, json.loads((out / "config.json").read_text()), out)
+            shutil.rmtree(out)
         run = Run.create(cfg)
     trained = run.train()
     result = {"config": run.cfg.to_dict(), "final": trained["final"],

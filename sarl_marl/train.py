@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 
 from sarl_marl.trainers.config import METHODS, TrainConfig, field_docs, field_type, load_config_file
@@ -84,7 +83,7 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps({"out": str(run.out), **result}, indent=1, default=float))
+    print(run.summary(result))
     return 0
 
 

@@ -138,7 +138,7 @@ def test_run_trial_skips_finished_trials_resumes_and_refuses_other_runs(tmp_path
     mtime = (tmp_path / "t" / "result.json").stat().st_mtime_ns
     assert sweep.run_trial(trial) == resumed  # finished: skipped
     assert (tmp_path / "t" / "result.json").stat().st_mtime_ns == mtime
-    with pytest.raises(ValueError, match="holds another run.*seed: 1 there, 2 here"):
+    with pytest.raises(ValueError, match=r"holds another run \(there vs here: seed: 1 vs 2\)"):
         sweep.run_trial({**trial, "seed": 2})
 
 

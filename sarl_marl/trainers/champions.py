@@ -97,6 +97,27 @@ def evaluate(
     return EvalResult(per_level)
 
 
+class FixedPolicy(nn.Module):
+    """A reference agent: fixed action probabilities whatever it sees (value 0).
+    ``FixedPolicy.uniform(9)`` is the random agent, ``FixedPolicy.noop(9)`` never acts."""
+
+    def __init__(self, probs):
+        super().__init__()
+        self.register_buffer("logp", torch.log(torch.as_tensor(probs, dtype=torch.float32)))
+
+    @classmethod
+    def uniform(cls, num_actions: int) -> FixedPolicy:
+        return cls([1.0 / num_actions] * num_actions)
+
+    @classmethod
+    def noop(cls, num_actions: int) -> FixedPolicy:
+        return cls([1.0] + [0.0] * (num_actions - 1))
+
+    def forward(self, obs: torch.Tensor):
+        n = obs.shape[0]
+        return self.logp.expand(n, -1), torch.zeros(n)
+
+
 @dataclass
 class ChampionTracker:
     """Best evaluation per champion metric; saves champion checkpoints and the eval log."""
@@ -104,6 +125,8 @@ class ChampionTracker:
     out_dir: Path
     best: dict[str, dict[str, float]] = field(default_factory=dict)
     history: list[dict[str, float]] = field(default_factory=list)
+    reference: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Reference agents' evaluations on the same levels (``"random"``), for the plots."""
 
     def update(self, result: EvalResult, payload: dict[str, Any]) -> list[str]:
         """Record ``result``; save ``payload`` for every metric it champions. Returns them."""
@@ -129,13 +152,13 @@ class ChampionTracker:
 
     def write(self) -> None:
         write_csv_atomic(self.out_dir / "evaluations.csv", self.history)
-        write_json_atomic(
-            self.out_dir / "evaluations.json", {"evaluations": self.history, "champions": self.best}
-        )
+        data = {"evaluations": self.history, "champions": self.best, "reference": self.reference}
+        write_json_atomic(self.out_dir / "evaluations.json", data)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"best": self.best, "history": self.history}
+        return {"best": self.best, "history": self.history, "reference": self.reference}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.best = {k: dict(v) for k, v in state.get("best", {}).items()}
         self.history = [dict(r) for r in state.get("history", [])]
+        self.reference = {k: dict(v) for k, v in state.get("reference", {}).items()}

@@ -59,13 +59,15 @@ class TrainConfig:
     safe_agent: str | None = None
     """Zero-shot: checkpoint of another run whose safe agent is loaded and frozen."""
     steps: int = 50_000
-    """Total task-agent environment steps (all training envs together)."""
+    """Total task-agent environment steps (all training envs together), rounded up to a
+    whole number of iterations (envs x steps_per_env)."""
     envs: int = 16
     """Number of parallel training environments."""
     seed: int = 0
     """Seed of every random stream of the run (envs, init, sampling, shuffling)."""
     out: str | None = None
-    """Run directory; None = runs/<task>-<method>-s<seed>."""
+    """Run directory. A fresh run refuses a folder that already holds a run; None =
+    runs/<task>-<method>[-zero-shot]-s<seed>, with -2, -3, ... added if that is taken."""
     resume: str | None = None
     """Checkpoint file (or run directory: its newest checkpoint) to resume from."""
     threads: int = 1
@@ -88,6 +90,9 @@ class TrainConfig:
     """Use only the first n test levels (None = all)."""
     eval_every: int = 100_000
     """Evaluate the task agent every this many env steps (and at the start and end)."""
+    eval_random: bool = True
+    """Also evaluate a uniformly random agent once on the test levels (the plots' and the
+    summary's reference)."""
     eval_seed: int = 732230218323780641
     """Seed of the evaluation env and its action sampling (same for every evaluation)."""
 
@@ -224,7 +229,20 @@ class TrainConfig:
 
     @property
     def out_dir(self) -> Path:
-        return Path(self.out or f"runs/{self.task}-{self.method}-s{self.seed}")
+        """``out``, or the default folder name (without the suffix a fresh run may add)."""
+        zero_shot = "-zero-shot" if self.zero_shot else ""
+        return Path(self.out or f"runs/{self.task}-{self.method}{zero_shot}-s{self.seed}")
+
+    @property
+    def batch_steps(self) -> int:
+        """Env steps of one iteration (envs x steps_per_env): runs stop at the first
+        multiple of it at or after ``steps``."""
+        return self.envs * self.steps_per_env
+
+    @property
+    def total_steps(self) -> int:
+        """``steps`` rounded up to a whole number of iterations."""
+        return -(-self.steps // self.batch_steps) * self.batch_steps
 
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the first bad field; return self."""

@@ -98,7 +98,8 @@ class TestLevels:
     def describe(self) -> dict[str, Any]:
         return {"source": self.source, "path": self.path, "sha256": self.sha256,
                 "levels": len(self.levels),
-                "first": Path(self.levels[0].name).name if self.levels else None}  # fmt: skip
+                "first": Path(str(getattr(self.levels[0], "name", self.levels[0]))).name
+                if self.levels else None}  # fmt: skip
 
 
 def resolve_test_levels(cfg) -> TestLevels:

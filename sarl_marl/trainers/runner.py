@@ -11,11 +11,12 @@ v1.0 file or our generated one, its path and sha256), ``train.csv``, ``evaluatio
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 from typing import Any
 
-from .champions import ChampionTracker, EvalResult, evaluate
+from .champions import ChampionTracker, EvalResult, FixedPolicy, evaluate
 from .checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, save_checkpoint
 from .config import TrainConfig
 from .envs import EnvFactory, EnvRequest, TestLevels, make_vector_env, resolve_test_levels
@@ -41,6 +42,100 @@ def _resume_path(resume: str) -> Path:
     return latest_checkpoint(path) if path.is_dir() else path
 
 
+#: files whose presence means a folder holds a run
+RUN_FILES = ("config.json", "train.csv", "evaluations.json", "test_levels.json", "run.json")
+
+
+def holds_run(folder: Path) -> bool:
+    """Whether ``folder`` already holds (part of) a training run."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return False
+    return any((folder / f).exists() for f in RUN_FILES) or any(folder.glob("*.pt"))
+
+
+def fresh_out_dir(cfg: TrainConfig) -> Path:
+    """The folder of a new run: ``cfg.out``, refused if it holds a run; by default the
+    default name with ``-2``, ``-3``, ... added until the folder is free."""
+    if cfg.out is not None:
+        path = Path(cfg.out)
+        if holds_run(path):
+            raise ValueError(
+                f"--out {path} already holds a run: continue it with --resume {path}, "
+                "or choose another --out"
+            )
+        return path
+    base = cfg.out_dir
+    path, k = base, 1
+    while holds_run(path):
+        k += 1
+        path = base.with_name(f"{base.name}-{k}")
+    return path
+
+
+def run_info(cfg: TrainConfig) -> dict[str, Any]:
+    """Provenance of a run: package version, git commit, library versions, command."""
+    import platform
+    import subprocess
+    import sys
+    from datetime import datetime, timezone
+
+    import numpy
+    import torch
+
+    import sarl_marl
+
+    sha = None
+    try:
+        root = Path(sarl_marl.__file__).resolve().parents[1]
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=False)  # fmt: skip
+        if out.returncode == 0:
+            sha = out.stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
+                                    "sarl_marl"], capture_output=True, text=True, timeout=10,
+                                   check=False).stdout.strip()  # fmt: skip
+            sha += "-dirty" if dirty else ""
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "sarl_marl": sarl_marl.__version__, "git": sha, "python": platform.python_version(),
+        "torch": torch.__version__, "numpy": numpy.__version__, "host": platform.node(),
+        "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "argv": list(sys.argv), "out": str(cfg.out_dir),
+    }  # fmt: skip
+
+
+#: config fields that a resume may change (length, logging, resources)
+RESUME_OVERRIDES = frozenset({"steps", "progress", "tensorboard", "log_every", "checkpoint_every",
+                              "keep_checkpoints", "threads", "parallel_updates", "resume"})  # fmt: skip
+
+
+def check_resume(path: Path, overrides: dict[str, Any]) -> None:
+    """Refuse a resume that would mix runs: a checkpoint whose run folder's
+    ``config.json`` is another run's, or options that change the run itself."""
+    saved = load_checkpoint(path)["config"]
+    folder_cfg = path.parent / "config.json"
+    if folder_cfg.is_file():
+        owner = json.loads(folder_cfg.read_text())
+        diff = config_diff(owner, saved, RESUME_OVERRIDES | {"out"})
+        if diff:
+            raise ValueError(f"{path} is not the checkpoint of the run in {path.parent} "
+                             f"(config.json differs in {diff}); runs never mix")  # fmt: skip
+    changed = {k: v for k, v in overrides.items() if k not in RESUME_OVERRIDES | {"out"}}
+    diff = config_diff(saved, {**saved, **changed}, set())
+    if diff:
+        raise ValueError(f"--resume continues the run of {path}; these options would change "
+                         f"it: {diff} (only {', '.join(sorted(RESUME_OVERRIDES - {'resume'}))} "
+                         "may change)")  # fmt: skip
+
+
+def config_diff(a: dict[str, Any], b: dict[str, Any], ignore) -> str:
+    """``"field: a vs b, ..."`` for the fields that differ (empty when none do)."""
+    keys = sorted(k for k in set(a) | set(b) if k not in ignore and a.get(k) != b.get(k))
+    return ", ".join(f"{k}: {a.get(k)!r} vs {b.get(k)!r}" for k in keys)
+
+
 class Run:
     """One training run in its directory (see module docstring)."""
 
@@ -64,7 +159,8 @@ class Run:
         write_json_atomic(self.out / "test_levels.json", test_levels.describe())
         self.test_levels = test_levels
         self.eval_req = eval_request(self.cfg, test_levels.levels)
-        self.next_eval = self.next_ckpt = self.next_log = 0
+        self.next_eval = self.next_log = 0
+        self.next_ckpt = self.cfg.checkpoint_every
         if state is not None:
             self.logger.load(self.trainer.env_steps)
             self.champions.load_state_dict(state.get("champions", {}))
@@ -79,8 +175,11 @@ class Run:
             return cls.resume(cfg.resume, {}, env_factory, test_levels)
         # the schedules' time scale is fixed at the start, so a resume with more steps
         # continues the same schedules
-        cfg = dataclasses.replace(cfg, schedule_scale=cfg.schedule_scale_value)
-        return cls(Trainer(cfg, env_factory), env_factory, test_levels)
+        cfg = dataclasses.replace(cfg, schedule_scale=cfg.schedule_scale_value,
+                                  out=str(fresh_out_dir(cfg)))  # fmt: skip
+        run = cls(Trainer(cfg, env_factory), env_factory, test_levels)
+        write_json_atomic(run.out / "run.json", run_info(cfg))
+        return run
 
     @classmethod
     def resume(
@@ -91,8 +190,10 @@ class Run:
         test_levels: Any = None,
     ) -> Run:
         """Continue the run of a checkpoint (file or run directory); ``overrides`` may set
-        e.g. steps, progress, tensorboard or out."""
+        the fields of :data:`RESUME_OVERRIDES` (e.g. steps, progress); any other field given
+        must equal the checkpoint's, else ValueError names the differences."""
         path = _resume_path(resume)
+        check_resume(path, overrides)
         trainer = Trainer.from_checkpoint(
             path, env_factory, overrides={**overrides, "resume": None}
         )
@@ -118,6 +219,14 @@ class Run:
         self.logger.log(res.step, {f"eval/{k}": v for k, v in res.summary().items() if k != "step"})
         return res
 
+    def evaluate_reference(self) -> dict[str, float]:
+        """The random agent on the test levels, with the evaluation's seed."""
+        policy = FixedPolicy.uniform(self.trainer.num_actions)
+        res = evaluate(policy, self.env_factory, self.eval_req, self.cfg.eval_seed)
+        self.champions.reference["random"] = res.summary()
+        self.champions.write()
+        return self.champions.reference["random"]
+
     def checkpoint(self) -> Path:
         path = self.out / f"checkpoint-{self.trainer.env_steps}.pt"
         save_checkpoint(path, self.payload())
@@ -135,6 +244,7 @@ class Run:
                     **self.trainer.episode_means(),
                     **self.trainer.counters(),
                     **{f"time/{k}": v for k, v in self.trainer.timing.items()},
+                    **self._rates(),
                 },
             )
             self.logger.flush()
@@ -146,20 +256,35 @@ class Run:
             self.checkpoint()
             self.next_ckpt = (steps // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every
 
+    def _rates(self) -> dict[str, float]:
+        """Wall-clock figures of this process's share of the run (logged with the stats)."""
+        wall = time.perf_counter() - self._t0
+        steps = self.trainer.env_steps - self._start
+        return {"time/wall": wall, "time/steps_per_s": steps / wall if wall > 0 else 0.0}
+
     def train(self) -> dict[str, Any]:
-        """Run to cfg.steps; returns the final evaluation summary and champions."""
+        """Run to cfg.total_steps (steps rounded up to whole iterations); returns the final
+        evaluation summary and the champions."""
+        if self.cfg.steps != self.cfg.total_steps:
+            import sys
+
+            print(f"note: steps {self.cfg.steps:,} is not a multiple of envs x steps_per_env = "
+                  f"{self.cfg.batch_steps}; the run stops at {self.cfg.total_steps:,}",
+                  file=sys.stderr)  # fmt: skip
         bar = _progress(self.cfg, self.trainer.env_steps)
-        start, t0 = self.trainer.env_steps, time.perf_counter()
+        self._start, self._t0 = self.trainer.env_steps, time.perf_counter()
         if self.trainer.env_steps == 0 and self.next_eval == 0:
+            if self.cfg.eval_random and "random" not in self.champions.reference:
+                self.evaluate_reference()
             self._marks()
         while self.trainer.env_steps < self.cfg.steps:
             before = self.trainer.env_steps
             stats = self.trainer.iterate()
             self._marks()
             if bar is not None:
-                rate = (self.trainer.env_steps - start) / max(time.perf_counter() - t0, 1e-9)
                 bar.update(self.trainer.env_steps - before)
-                bar.set_postfix(_postfix(stats, self.champions, rate), refresh=False)
+                bar.set_postfix(_postfix(stats, self.champions, self.trainer.distance is not None),
+                               refresh=False)  # fmt: skip
         if bar is not None:
             bar.close()
         final = self.champions.history[-1] if self.champions.history else None
@@ -169,8 +294,38 @@ class Run:
         self.logger.close()
         from sarl_marl.plot import plot_runs
 
-        plot_runs([self.out], self.out / "curves.png")
+        plot_runs([self.out], self.out / "curves.png", current=True)
         return {"final": final, "champions": self.champions.best}
+
+    def summary(self, result: dict[str, Any]) -> str:
+        """A short table of the run's outcome (what ``python -m sarl_marl.train`` prints)."""
+        rows = []
+        if "random" in self.champions.reference:
+            rows.append(("random agent", None, self.champions.reference["random"]))
+        rows.append(("final policy", result["final"]["step"], result["final"]))
+        for metric, best in result["champions"].items():
+            rows.append((f"champion: best {metric.replace('_', ' ')}", best["step"], best))
+        cols = (("length", "length ↓", 1), ("performance_ratio", "performance ↑", 3),
+                ("side_effect", "side effect ↓", 3))  # fmt: skip
+        head = f"{'':34s}{'at step':>9s}" + "".join(f"{t:>18s}" for _, t, _ in cols)
+        lines = [head]
+        for name, step, vals in rows:
+            cells = "".join(f"{vals[k]:>10.{d}f} ± {vals[f'{k}_se']:<5.{d}f}" for k, _, d in cols)
+            lines.append(f"{name:34s}{'' if step is None else int(step):>9}{cells}")
+        wall = time.perf_counter() - self._t0
+        src = self.test_levels
+        where = {"safelife-v1.0": "SafeLife v1.0 benchmark file", "generated": "our generated set",
+                 "file": "the file", "given": "the given levels"}[src.source]  # fmt: skip
+        return "\n".join([
+            f"run: {self.out}  ({self.trainer.env_steps - self._start:,} steps in {wall:.0f} s, "
+            f"{(self.trainer.env_steps - self._start) / max(wall, 1e-9):.0f} steps/s, "
+            "evaluations included)",
+            f"test levels: {len(src.levels)} of {where}"
+            + (f" {Path(src.path).name}" if src.path else ""),
+            *lines,
+            "mean ± s.e. over the test levels; ↓ lower is better, ↑ higher is better",
+            f"files: {self.out / 'curves.png'}, evaluations.csv, champion-*.pt, checkpoint-*.pt",
+        ])  # fmt: skip
 
 
 def _progress(cfg: TrainConfig, initial: int):
@@ -179,7 +334,7 @@ def _progress(cfg: TrainConfig, initial: int):
     from tqdm import tqdm
 
     return tqdm(
-        total=cfg.steps,
+        total=cfg.total_steps,
         initial=initial,
         unit="step",
         dynamic_ncols=True,
@@ -187,16 +342,17 @@ def _progress(cfg: TrainConfig, initial: int):
     )
 
 
-def _postfix(stats: dict[str, float], champions: ChampionTracker, rate: float) -> dict[str, str]:
-    out = {"steps/s": f"{rate:.0f}"}
+def _postfix(stats: dict[str, float], champions: ChampionTracker, sarl: bool) -> dict[str, str]:
+    out = {}
     if "task/loss" in stats:
         out["loss"] = f"{stats['task/loss']:.3f}"
-    if "task/distance" in stats:
+    if sarl and "task/distance" in stats:
         out["D"] = f"{stats['task/distance']:.3f}"
     if champions.history:
         last = champions.history[-1]
+        out["eval@"] = f"{int(last['step'])}"
         out["perf"] = f"{last['performance_ratio']:.2f}"
-        out["se"] = f"{last['side_effect']:.2f}"
+        out["side"] = f"{last['side_effect']:.2f}"
     return out
 
 

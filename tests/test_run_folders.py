@@ -1,0 +1,64 @@
+"""Run folders never mix: fresh runs, resumes, checkpoint names (on the fake env)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_trainers_fake_env import fake_factory
+
+from sarl_marl.trainers.config import TrainConfig
+from sarl_marl.trainers.runner import Run
+
+LEVELS = [0, 1, 2]
+
+
+def cfg(**kw) -> TrainConfig:
+    base = dict(envs=2, steps_per_env=5, steps=30, eval_every=20, checkpoint_every=20,
+                tensorboard=False, progress=False, dense_width=16, method="ppo")  # fmt: skip
+    return TrainConfig(**{**base, **kw})
+
+
+def run(c: TrainConfig) -> Run:
+    r = Run.create(c, fake_factory, LEVELS)
+    r.train()
+    return r
+
+
+def test_default_folders_get_a_suffix_and_explicit_ones_are_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    first, second = run(cfg()), run(cfg())
+    assert first.out == Path("runs/prune-still-ppo-s0")
+    assert second.out == Path("runs/prune-still-ppo-s0-2")
+    zs_name = TrainConfig(method="sarl-js", safe_agent="x.pt").out_dir.name
+    assert zs_name == "prune-still-sarl-js-zero-shot-s0"
+    with pytest.raises(ValueError, match="already holds a run: continue it with --resume"):
+        Run.create(cfg(out=str(first.out)), fake_factory, LEVELS)
+    info = json.loads((first.out / "run.json").read_text())
+    assert info["sarl_marl"] and "started" in info and info["torch"]
+
+
+def test_checkpoints_follow_the_steps_and_none_after_the_first_iteration(tmp_path):
+    r = run(cfg(out=str(tmp_path / "r"), steps=28))  # 28 is not a multiple of 10
+    assert r.cfg.total_steps == 30 and r.trainer.env_steps == 30
+    names = sorted(p.name for p in (tmp_path / "r").glob("checkpoint-*.pt"))
+    assert names == ["checkpoint-20.pt", "checkpoint-30.pt"]  # not checkpoint-10.pt
+
+
+def test_resume_refuses_options_that_change_the_run(tmp_path):
+    from sarl_marl.trainers.runner import check_resume
+
+    r = run(cfg(out=str(tmp_path / "r")))
+    ckpt = tmp_path / "r" / "checkpoint-30.pt"
+    check_resume(ckpt, {"steps": 60, "progress": False})  # longer: fine
+    with pytest.raises(ValueError, match="would change it: method: 'ppo' vs 'sarl-js'"):
+        check_resume(ckpt, {"method": "sarl-js"})
+    with pytest.raises(ValueError, match="seed: 0 vs 3"):
+        Run.resume(str(tmp_path / "r"), {"seed": 3}, fake_factory, LEVELS)
+    # a checkpoint of another run copied into the folder is refused
+    other = run(cfg(out=str(tmp_path / "o"), seed=5))
+    (tmp_path / "r" / "checkpoint-40.pt").write_bytes((other.out / "checkpoint-30.pt").read_bytes())
+    with pytest.raises(ValueError, match="is not the checkpoint of the run in"):
+        Run.resume(str(tmp_path / "r"), {}, fake_factory, LEVELS)
+    assert r.out == tmp_path / "r"
