@@ -326,13 +326,17 @@ def _setting(text: str) -> tuple[str, Any]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m sarl_marl.sweep",
-                                description=__doc__.split("\n\n")[0].replace("``", ""))  # fmt: skip
+                                description=__doc__.split("\n\n")[0].replace("``", ""),
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
     p.add_argument("--tasks", nargs="+", default=["prune-still"])
     p.add_argument("--methods", nargs="+", default=["sarl-js", "baseline"], choices=SWEEP_METHODS)
-    p.add_argument("--betas", nargs="*", type=float, default=[0.003, 0.01, 0.03])
-    p.add_argument("--penalties", nargs="*", type=float, default=[0.1, 0.3, 1.0])
-    p.add_argument("--zero-shot-betas", nargs="*", type=float, default=[0.005])
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--betas", nargs="*", type=float, default=[0.01],
+                   help="β values of the sarl-* methods (paper: 0.01)")  # fmt: skip
+    p.add_argument("--penalties", nargs="*", type=float, default=[0.3],
+                   help="λ values of the baseline (paper: 0.3)")  # fmt: skip
+    p.add_argument("--zero-shot-betas", nargs="*", type=float, default=[0.005],
+                   help="β values of zero-shot-js/-wd (paper: 0.005)")  # fmt: skip
+    p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--steps", type=int, default=None, help="env steps per trial")
     p.add_argument("--set", dest="settings", action="append", type=_setting, default=[],
                    metavar="KEY=VALUE", help="any other TrainConfig field, for every trial")  # fmt: skip

@@ -26,6 +26,21 @@ def _bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
+def _int(text: str) -> int:
+    """An integer, also written as 2e5 or 200_000 (a whole number either way)."""
+    try:
+        return int(text.replace("_", ""))
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not value.is_integer():
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
+    return int(value)
+
+
 def _optional(kind):
     def parse(text: str):
         return None if text.lower() == "none" else kind(text)
@@ -35,10 +50,12 @@ def _optional(kind):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from sarl_marl.safelife.procgen.config import CONFIG_NAMES
+
     parser = argparse.ArgumentParser(
         prog="python -m sarl_marl.train",
         description=__doc__.split("\n\n")[0].replace("``", ""),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog=f"tasks: {', '.join(CONFIG_NAMES)}. methods: {', '.join(METHODS)}.",
     )
     parser.add_argument("--config", metavar="FILE", default=argparse.SUPPRESS,
                         help="YAML or JSON file of config fields (unknown keys are errors)")  # fmt: skip
@@ -46,9 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     for f in dataclasses.fields(TrainConfig):
         kind = field_type(f.name)
         optional = "None" in str(f.type)
-        parse = _bool if kind is bool else kind
+        parse = {bool: _bool, int: _int}.get(kind, kind)
+        text = docs.get(f.name, "").replace("``", "")
         kwargs = dict(type=_optional(parse) if optional else parse, default=argparse.SUPPRESS,
-                      help=f"{docs.get(f.name, '')} (default: {f.default})")  # fmt: skip
+                      help=f"{text} (default: {f.default})")  # fmt: skip
         if f.name == "method":
             kwargs["choices"] = METHODS
         parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, **kwargs)
@@ -65,9 +83,9 @@ def config_from_args(argv=None) -> tuple[TrainConfig, dict]:
             data.update(load_config_file(args.pop("config")))
         data.update(args)
         return TrainConfig.from_dict(data), args
-    except ValueError as exc:
-        parser.error(str(exc))
-        raise  # unreachable: parser.error exits
+    except ValueError as exc:  # one line, without the long usage block
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def main(argv=None) -> int:

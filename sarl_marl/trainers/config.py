@@ -283,6 +283,15 @@ class TrainConfig:
             raise ValueError(f"safe_agent (zero-shot) needs a sarl-* method, got {self.method!r}")
         if not isinstance(self.task, str) or not self.task:
             raise ValueError(f"task must be a non-empty string, got {self.task!r}")
+        from sarl_marl.safelife.procgen.config import CONFIG_NAMES, find_config
+
+        if find_config(self.task) is None:
+            raise ValueError(
+                f"task: unknown {self.task!r}; tasks: {', '.join(CONFIG_NAMES)} (or a "
+                "SafeLife-style .yaml/.json config file)"
+            )
+        if self.beta is not None and self.distance is None:
+            raise ValueError(f"beta applies to sarl-* methods only; method is {self.method!r}")
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -58,6 +58,19 @@ class Lane:
     actions: torch.Tensor | None = None
 
 
+def safe_agent_state(path: str) -> dict:
+    """``{"policy", "config"}`` of the safe agent in a checkpoint (zero-shot SARL)."""
+    from pathlib import Path
+
+    if not Path(path).is_file():
+        raise ValueError(f"safe_agent: no such checkpoint file: {path}")
+    ckpt = load_checkpoint(path)
+    safe = ckpt.get("agents", {}).get("safe")
+    if safe is None:
+        raise ValueError(f"{path} holds no safe agent (was it a sarl-* run?)")
+    return {"policy": safe["policy"], "config": safe.get("config", ckpt["config"])}
+
+
 class Trainer:
     """Task agent (+ safe agent) on their vector envs; :meth:`iterate` runs one iteration."""
 
@@ -68,6 +81,8 @@ class Trainer:
         safe_policy_state: dict | None = None,
     ):
         self.cfg = cfg.validate()
+        if cfg.zero_shot and safe_policy_state is None:  # a bad path fails before any setup
+            safe_policy_state = safe_agent_state(cfg.safe_agent)
         torch.set_num_threads(cfg.threads)
         seeds = spawn_seeds(cfg.seed, 9)
         self.train_safe = cfg.distance is not None and not cfg.zero_shot
@@ -182,15 +197,7 @@ class Trainer:
             trainable=trainable,
         )
 
-    def _frozen_safe(self, state: dict | None, seed: int) -> Learner:
-        if state is None:
-            ckpt = load_checkpoint(self.cfg.safe_agent)
-            safe = ckpt.get("agents", {}).get("safe")
-            if safe is None:
-                raise ValueError(
-                    f"{self.cfg.safe_agent} holds no safe agent (was it a sarl-* run?)"
-                )
-            state = {"policy": safe["policy"], "config": safe.get("config", ckpt["config"])}
+    def _frozen_safe(self, state: dict, seed: int) -> Learner:
         net_cfg = TrainConfig.from_dict(state["config"])
         self._safe_net_config = dict(state["config"])
         policy = self._network(0, net_cfg)
