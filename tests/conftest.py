@@ -1,15 +1,20 @@
 """Shared pytest setup: the reference SafeLife harness and the v1.0 level files.
 
-* Tests marked ``@pytest.mark.reference`` are skipped automatically when the reference
-  venv (``$SAFELIFE_REF`` or ``<repo>/.ref``) is missing.
-* Fixtures: ``levels_dir`` (v1.0 archives, skips when missing), ``reference`` (the
-  :func:`run_reference` callable, skips when missing), ``puzzles_dir``.
+* Tests marked ``@pytest.mark.reference`` need the reference venv (``$SAFELIFE_REF`` or
+  ``<repo>/.ref``). When it is missing they are skipped, and the session ends with one
+  line saying how many were skipped and why. In CI (``$CI`` set, as ``.ci/run`` does)
+  a missing reference is an error instead: the fidelity claims must not go green
+  without the comparison running. The same holds for the v1.0 level files.
+* Fixtures: ``levels_dir`` (v1.0 archives), ``reference`` (the :func:`run_reference`
+  callable), ``puzzles_dir``; each skips (errors in CI) when its files are missing.
 * Helpers for test modules live in ``tests/reference.py``; this file puts ``tests/``
   on ``sys.path`` so that test modules can ``import reference`` whatever the rootdir.
 """
 
 from __future__ import annotations
 
+import collections
+import os
 import sys
 from pathlib import Path
 
@@ -22,29 +27,59 @@ for _p in (str(_TESTS.parent), str(_TESTS)):  # the repo (uninstalled package) a
 
 import reference as _harness  # noqa: E402
 
+REFERENCE_MISSING = "reference SafeLife 1.2.2 venv not found (.ref or $SAFELIFE_REF)"
+LEVELS_MISSING = "SafeLife v1.0 levels not found ($SAFELIFE_LEVELS or ../shared/levels)"
+PUZZLES_MISSING = "reference SafeLife puzzle levels not found"
+_HOW = {
+    REFERENCE_MISSING: "build it with ../shared/tools/safelife-reference.sh .ref",
+    LEVELS_MISSING: "they come with ../shared/levels/safelife-v1.0",
+    PUZZLES_MISSING: "they come with the reference build",
+}
+_SKIPPED: collections.Counter[str] = collections.Counter()
+
+
+def in_ci() -> bool:
+    """``$CI`` is set to something other than ``""``, ``0``, ``false`` or ``no``."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def _unavailable(reason: str) -> None:
+    """Skip for ``reason``, or fail (an error in setup) when running in CI."""
+    if in_ci():
+        pytest.fail(f"{reason}: CI is set, so this is an error, not a skip", pytrace=False)
+    pytest.skip(reason)
+
 
 def reference_harness():
     """The ``tests/reference.py`` module."""
     return _harness
 
 
-def pytest_collection_modifyitems(config, items):
-    harness = reference_harness()
-    if harness.HAVE_REFERENCE:
-        return
-    skip = pytest.mark.skip(
-        reason="reference SafeLife 1.2.2 venv not found (.ref or $SAFELIFE_REF)"
-    )
-    for item in items:
-        if "reference" in item.keywords:
-            item.add_marker(skip)
+def pytest_runtest_setup(item):
+    if "reference" in item.keywords and not _harness.HAVE_REFERENCE:
+        _unavailable(REFERENCE_MISSING)
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "setup" and report.skipped and isinstance(report.longrepr, tuple):
+        for reason in _HOW:
+            if reason in str(report.longrepr[2]):
+                _SKIPPED[reason] += 1
+
+
+def pytest_terminal_summary(terminalreporter):
+    for reason, n in _SKIPPED.items():
+        terminalreporter.write_line(
+            f"{n} test{'s' * (n != 1)} skipped: {reason}; {_HOW[reason]} "
+            "(with CI set they fail instead)"
+        )
 
 
 @pytest.fixture(scope="session")
 def levels_dir() -> Path:
     path = reference_harness().find_levels_dir()
     if path is None:
-        pytest.skip("SafeLife v1.0 levels not found ($SAFELIFE_LEVELS or ../shared/levels)")
+        _unavailable(LEVELS_MISSING)
     return path
 
 
@@ -52,7 +87,7 @@ def levels_dir() -> Path:
 def reference():
     harness = reference_harness()
     if not harness.HAVE_REFERENCE:
-        pytest.skip("reference SafeLife 1.2.2 venv not found (.ref or $SAFELIFE_REF)")
+        _unavailable(REFERENCE_MISSING)
     return harness.run_reference
 
 
@@ -60,5 +95,5 @@ def reference():
 def puzzles_dir() -> Path:
     path = reference_harness().reference_puzzles_dir()
     if path is None:
-        pytest.skip("reference SafeLife puzzle levels not found")
+        _unavailable(PUZZLES_MISSING)
     return path

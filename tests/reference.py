@@ -1,8 +1,8 @@
 """Harness shared by the fidelity tests: the reference subprocess, level files, digests.
 
 * :func:`reference_python` finds the reference SafeLife 1.2.2 interpreter
-  (``$SAFELIFE_REF/bin/python``, else ``<repo>/.ref/bin/python``);
-  :data:`requires_reference` skips a test when it is absent.
+  (``$SAFELIFE_REF/bin/python``, else ``<repo>/.ref/bin/python``); tests that need
+  it are marked ``reference`` (``conftest.py`` skips them, or errors in CI).
 * :func:`run_reference` sends a request to ``tools/reference_driver.py`` (one
   subprocess for many cases) and returns ``{case name: {field: array}}``.
 * :func:`find_levels_dir` locates the SafeLife v1.0 benchmark archives
@@ -23,7 +23,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DRIVER = REPO_ROOT / "tools" / "reference_driver.py"
@@ -70,9 +69,6 @@ def reference_puzzles_dir() -> Path | None:
 
 REFERENCE_PYTHON = reference_python()
 HAVE_REFERENCE = REFERENCE_PYTHON is not None
-requires_reference = pytest.mark.skipif(
-    not HAVE_REFERENCE, reason="reference SafeLife 1.2.2 venv not found (.ref or $SAFELIFE_REF)"
-)
 
 
 def run_reference(request: dict, timeout: float = 300.0) -> dict[str, dict[str, np.ndarray]]:

@@ -36,8 +36,6 @@ def _stats_module():
 )
 def test_mean_statistics_match_reference(config, metrics):
     st = _stats_module()
-    if st.reference_python() is None:
-        pytest.skip("reference SafeLife 1.2.2 venv not found")
     n = 30
     data = st.run_reference(config, n, 1)
     ref = st.summarise(st.reference_levels(data), list(data["failed_layers"]))
