@@ -1,17 +1,11 @@
 """CLI smoke tests on the real env: --help, a tiny run, evaluate (with GIF) and plot."""
 
 import json
-from pathlib import Path
 
 import pytest
 
-pytest.importorskip("sarl_marl.vector", reason="sarl_marl.vector (the env issue) has not landed")
+from sarl_marl import evaluate, plot, train
 
-from sarl_marl import evaluate, plot, train  # noqa: E402
-
-LEVELS = (
-    Path(__file__).resolve().parents[2] / "shared" / "levels" / "safelife-v1.0" / "prune-still.npz"
-)
 TINY = ["--steps", "32", "--envs", "2", "--steps-per-env", "8", "--eval-levels", "1",
         "--eval-every", "16", "--progress", "false", "--tensorboard", "false", "--dense-width", "32"]  # fmt: skip
 
@@ -53,10 +47,10 @@ def test_bad_options_give_clear_errors(tmp_path, capsys):
     assert "gamma" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not LEVELS.is_file(), reason="SafeLife v1.0 levels not present")
-def test_tiny_run_then_resume_evaluate_and_plot(tmp_path, capsys):
+def test_tiny_run_then_resume_evaluate_and_plot(tmp_path, capsys, levels_dir):
+    levels = levels_dir / "prune-still.npz"
     run = tmp_path / "run"
-    assert train.main(TINY + ["--out", str(run), "--test-levels", str(LEVELS)]) == 0
+    assert train.main(TINY + ["--out", str(run), "--test-levels", str(levels)]) == 0
     names = {p.name for p in run.iterdir()}
     assert {"config.json", "train.csv", "evaluations.csv", "evaluations.json", "curves.png",
             "champion-length.pt", "champion-performance_ratio.pt", "champion-side_effect.pt",
@@ -67,7 +61,7 @@ def test_tiny_run_then_resume_evaluate_and_plot(tmp_path, capsys):
     evals = json.loads((run / "evaluations.json").read_text())["evaluations"]
     assert [e["step"] for e in evals] == [0, 16, 32, 48]
     gif = tmp_path / "ep.gif"
-    code = evaluate.main([str(run / "champion-performance_ratio.pt"), "--levels", str(LEVELS),
+    code = evaluate.main([str(run / "champion-performance_ratio.pt"), "--levels", str(levels),
                           "--limit", "2", "--gif", str(gif), "--gif-steps", "5"])  # fmt: skip
     assert code == 0 and gif.stat().st_size > 0
     out = capsys.readouterr().out

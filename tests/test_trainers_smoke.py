@@ -4,11 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-pytest.importorskip("sarl_marl.vector", reason="sarl_marl.vector (the env issue) has not landed")
-
-from sarl_marl.trainers.checkpoint import save_checkpoint  # noqa: E402
-from sarl_marl.trainers.config import METHODS, TrainConfig  # noqa: E402
-from sarl_marl.trainers.sarl import Trainer  # noqa: E402
+from sarl_marl.trainers.checkpoint import save_checkpoint
+from sarl_marl.trainers.config import METHODS, TrainConfig
+from sarl_marl.trainers.sarl import Trainer
 
 
 def small(**kw) -> TrainConfig:
