@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import gymnasium
 import numpy as np
 import pytest
@@ -70,10 +67,3 @@ def test_episode_runs_to_truncation_with_metrics(archive):
     env.reset(seed=4)
     with pytest.raises(ValueError, match="int"):
         env.step(1.5)
-
-
-def test_engine_import_stays_numpy_only():
-    code = ("import sys, sarl_marl.safelife.engine, sarl_marl.safelife.observe; "
-            "bad = {'pettingzoo', 'gymnasium', 'torch'} & set(sys.modules); "
-            "assert not bad, bad")  # fmt: skip
-    subprocess.run([sys.executable, "-c", code], check=True)

@@ -26,6 +26,10 @@ source or sink are solved directly, problems are posed with more rows than colum
 are cut from one cached all-pairs table per board shape. SafeLife's pinned pyemd
 0.5.1 quantised masses to integers (~1e-6 relative error); this module gives the
 exact float64 value.
+
+POT is imported at the first solve, not with this module: importing POT loads its
+array backends, torch among them when it is installed, and the engine's modules must
+import without torch (``tests/test_layers.py``).
 """
 
 from __future__ import annotations
@@ -33,7 +37,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from ot.lp.emd_wrap import check_result, emd_c
 
 WRAPS = ("asymmetric", "symmetric", "none")
 
@@ -146,6 +149,8 @@ def transport_cost(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
         # the same problem transposed (sinks as sources) has the same optimum; the
         # network simplex finds it markedly faster with more rows than columns.
         a, b, full = b, a, np.ascontiguousarray(full.T)
+    from ot.lp.emd_wrap import check_result, emd_c  # here, not at import: see module doc
+
     _, value, _, _, code = emd_c(a, b, full, 10_000_000, 1, None, None)
     if code != 1:
         raise RuntimeError(f"network simplex did not reach the optimum: {check_result(code)}")
