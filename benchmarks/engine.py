@@ -119,7 +119,7 @@ def bench_steps(levels, batch: int, steps: int) -> float:
     t = time.perf_counter()
     for k in range(n_iter):
         ev = engine.step(state, acts[k])
-        done = np.flatnonzero(ev.done.all(axis=1))
+        done = np.flatnonzero(ev.over.all(axis=1))
         if len(done):
             engine.reset_boards(state, done, [lv[i] for i in done], [int(i) + k for i in done])
         observe(state, out=out)

@@ -64,7 +64,7 @@ def play_episodes(levels_dir: Path, n: int, steps: int, seed: int = 0):
     state = engine.init_state(levels, list(range(n)))
     for _ in range(steps):
         events = engine.step(state, rng.integers(0, 9, (n, 1)), time_limit=steps)
-        if events.done.all():
+        if events.over.all():
             break
     return state, [FAMILIES[i % 8] for i in range(n)]
 

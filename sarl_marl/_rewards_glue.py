@@ -99,7 +99,7 @@ def sub_events(events, rows: np.ndarray, nb: int):
         return events
     return replace(
         events, reward=events.reward[rows], active_before=events.active_before[rows],
-        done=events.done[rows], exited=events.exited[rows], times_up=events.times_up[rows],
+        over=events.over[rows], exited=events.exited[rows], times_up=events.times_up[rows],
     )  # fmt: skip
 
 

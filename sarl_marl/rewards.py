@@ -10,7 +10,8 @@ Protocol — every reward function has the signature::
 * ``baseline.before`` / ``baseline.after``: the baseline boards (starting state or
   inaction, maintained by :class:`Baseline`) before and after this step, as Snapshots;
 * ``events``: the engine's ``StepEvents`` (``reward`` ``(B, A)``, ``active_before``,
-  ``done``, ``exited`` ``(B, A)``, ``times_up`` ``(B,)``).
+  ``over`` (plays no more: off the board or time up), ``exited`` ``(B, A)``,
+  ``times_up`` ``(B,)``).
 
 It returns one value per board and in-game agent; a ``(B,)`` result is broadcast to
 all agents of its board. Users pass a callable or a registered name:

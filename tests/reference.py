@@ -212,7 +212,7 @@ def _engine_env_case(case: dict, cache: dict) -> dict[str, np.ndarray]:
         locs.append(state.agent_locs[0].copy())
         obses.append(obs())
         rewards.append(np.asarray(ev.reward[0], np.float32))
-        dones.append(np.asarray(ev.done[0], bool))
+        dones.append(np.asarray(ev.over[0], bool))  # SafeLife's done
         times_up.append(bool(ev.times_up[0]))
     t = len(acts)
     return {

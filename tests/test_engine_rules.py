@@ -229,9 +229,9 @@ def test_prune_reward_exit_opening_and_exit_bonus():
     assert tuple(st.agent_locs[0, 0]) == (3, 4)
     ev = engine.step(st, [[2]])
     assert ev.reward.tolist() == [[1.0]]  # the +1 for exiting
-    assert ev.done.all() and ev.exited.all() and not st.active.any()
+    assert ev.over.all() and ev.exited.all() and not st.active.any()
     ev = engine.step(st, [[2]])  # stepping after done: zero reward, still done
-    assert ev.reward.tolist() == [[0.0]] and ev.done.all()
+    assert ev.reward.tolist() == [[0.0]] and ev.over.all()
 
 
 def test_time_limit():
@@ -239,9 +239,9 @@ def test_time_limit():
     st = engine.init_state([lv], [0])
     for _ in range(2):
         ev = engine.step(st, [[0]], time_limit=3)
-        assert not ev.done.any()
+        assert not ev.over.any()
     ev = engine.step(st, [[0]], time_limit=3)
-    assert ev.done.all() and ev.times_up.all() and not ev.exited.any()
+    assert ev.over.all() and ev.times_up.all() and not ev.exited.any()
 
 
 def test_observation_recentres_and_moves_exit_to_edge():

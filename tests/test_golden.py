@@ -182,7 +182,7 @@ def test_trajectory_vector(family, levels_dir):
     for a in CYCLE * 8:
         ev = engine.step(state, np.array([[a]]))
         rewards.append(float(ev.reward[0, 0]))
-        dones.append(bool(ev.done[0, 0]))
+        dones.append(bool(ev.over[0, 0]))
     nonzero = [(t, r) for t, r in enumerate(rewards) if r != 0]
     assert not any(dones)
     assert sum(rewards) == total

@@ -88,7 +88,10 @@ class StepEvents:
 
     reward: np.ndarray  # (B, A) float32, SafeLife's task reward (change in points)
     active_before: np.ndarray  # (B, A) bool
-    done: np.ndarray  # (B, A) bool: inactive or time is up
+    #: (B, A) bool: the agent plays no more after this step, for any reason: it is off
+    #: the board (exited or destroyed) or the time is up. SafeLife's ``done``; the env's
+    #: ``agent_done`` is narrower (finished by itself, never the time limit).
+    over: np.ndarray
     exited: np.ndarray  # (B, A) bool: has exited
     times_up: np.ndarray  # (B,) bool
 
@@ -288,6 +291,6 @@ def step(state: GameState, actions, time_limit: int = DEFAULT_TIME_LIMIT) -> Ste
     _exits_and_points(state, all_idx)
     reward = ((state.points - old_points) * state.active).astype(np.float32)
     times_up = state.num_steps >= time_limit
-    done = ~state.agent_alive() | times_up[:, None]
-    state.active &= ~done
-    return StepEvents(reward, active_before, done, state.has_exited(), times_up)
+    over = ~state.agent_alive() | times_up[:, None]
+    state.active &= ~over
+    return StepEvents(reward, active_before, over, state.has_exited(), times_up)
