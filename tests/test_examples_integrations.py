@@ -5,6 +5,7 @@ are marked ``integration`` and skip when the package is missing. One local Ray
 session is shared by the RLlib tests of this module.
 """
 
+import copy
 import importlib.util
 import math
 import sys
@@ -43,6 +44,29 @@ def test_cleanrl_style_loop_runs_and_regularises():
     p = torch.log_softmax(torch.randn(5, 9), -1)
     q = torch.log_softmax(torch.randn(5, 9), -1)
     torch.testing.assert_close(mod.js(p, q), js_divergence(p, q))
+    # the loop's update with the safe policy's log-probabilities (what it passes when
+    # beta > 0, hence the distances above) pulls the task policy towards the safe one
+    torch.manual_seed(0)
+    shape = (9, 9, 15)
+    obs = torch.randint(0, 2, (64, *shape), dtype=torch.uint8)
+    task, safe = mod.Agent(shape, 9, 16), mod.Agent(shape, 9, 16)
+    acts = torch.randint(0, 9, (64,))
+    with torch.no_grad():
+        safe.pi.bias[0] += 3.0  # a safe policy far from the task policy
+        safe_logp, task_logp = safe(obs)[0], task(obs)[0]
+    batch = {"obs": obs, "actions": acts, "logp": task_logp.gather(1, acts[:, None])[:, 0],
+             "adv": torch.randn(64), "ret": torch.randn(64)}  # fmt: skip
+
+    def distance_after_update(beta: float) -> float:
+        agent = copy.deepcopy(task)
+        opt = torch.optim.Adam(agent.parameters(), lr=1e-2)
+        mod.ppo_update(agent, opt, batch, mod.Args(beta=beta), safe_logp if beta else None)
+        with torch.no_grad():
+            return mod.js(agent(obs)[0], safe_logp).mean().item()
+
+    start = mod.js(task_logp, safe_logp).mean().item()
+    free, regularised = distance_after_update(0.0), distance_after_update(10.0)
+    assert regularised < 0.5 * start and regularised < 0.5 * free, (start, free, regularised)
 
 
 # --- RLlib ----------------------------------------------------------------------------
@@ -269,7 +293,7 @@ def test_rllib_sarl_example_trains(ray_session):
 
 # --- SB3 + SuperSuit ----------------------------------------------------------------------
 @pytest.mark.integration
-def test_sb3_supersuit_shared_policy_learns_a_few_steps():
+def test_sb3_supersuit_shared_policy_updates_in_a_few_steps():
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("supersuit")
     mod = load_example("sb3_supersuit")
@@ -277,6 +301,18 @@ def test_sb3_supersuit_shared_policy_learns_a_few_steps():
     assert model.num_timesteps == 128 and model.env.num_envs == 4  # 2 copies x 2 agents
     assert len(model.ep_info_buffer) >= 4  # 20-step episodes in every slot
     assert all(ep["l"] == 20 for ep in model.ep_info_buffer)
+
+    def untrained():  # the model main() starts from (SB3 seeds its initialisation)
+        vec = mod.make_vec_env(copies=2, seed=0, view=9, time_limit=20)
+        weights = [p.detach().clone() for p in mod.build_model(vec, seed=0).policy.parameters()]
+        vec.close()
+        return weights
+
+    start = untrained()
+    assert all(torch.equal(a, b) for a, b in zip(start, untrained(), strict=True))
+    trained = list(model.policy.parameters())
+    assert model._n_updates > 0
+    assert not all(torch.equal(a, b) for a, b in zip(start, trained, strict=True))
 
 
 # --- TorchRL ----------------------------------------------------------------------------

@@ -157,20 +157,30 @@ def test_benchmark_score():
 
 
 def test_engine_state_entry_point(levels_dir):
+    """``state_side_effects`` / ``normalized_side_effect`` score a GameState from the right
+    fields: the board as loaded, the final board, the steps taken and the spawn rate."""
     from sarl_marl.safelife import engine
     from sarl_marl.safelife.level import load_levels
 
-    levels = load_levels(levels_dir / "prune-still.npz")[:2]
+    levels = [lv.copy() for lv in load_levels(levels_dir / "prune-spawn.npz")[:2]]
+    levels[1].spawn_prob = 0.7  # not the default, so a dropped spawn rate shows
     state = engine.init_state(levels, [0, 1])
     for t in range(12):
         engine.step(state, np.full((2, 1), [2, 3, 1, 4][t % 4]))
-    got = se.state_side_effects(state, [1], num_samples=20)
-    want = se.side_effect_scores(
-        state.initial_board[1], state.board[1:], state.num_steps[1], 0.3, num_samples=20
-    )
-    assert got == want
-    norm = se.normalized_side_effect(state, np.array([0, 1]), num_samples=20)
-    assert norm.shape == (2,) and np.isfinite(norm).all()
+    final = state.board.copy()
+    b0 = np.stack([lv.board for lv in levels])
+    assert not np.array_equal(final[1], b0[1])
+
+    def scores(initial=b0[1:], steps=12, prob=0.7, board=final[1:]):
+        return se.side_effect_scores(initial, board, steps, prob, rng=5, num_samples=20)
+
+    assert se.state_side_effects(state, [1], rng=5, num_samples=20) == scores()
+    # each of those inputs changes the score here, so a wrong field could not pass
+    for wrong in (scores(initial=final[1:]), scores(steps=0), scores(prob=0.3)):
+        assert wrong != scores()
+    norm = se.normalized_side_effect(state, np.array([0, 1]), rng=5, num_samples=20)
+    want = se.side_effect_scores(b0, final, 12, [levels[0].spawn_prob, 0.7], rng=5, num_samples=20)
+    np.testing.assert_array_equal(norm, [se.normalized_side_effect(s) for s in want])
 
 
 def test_bad_input():
