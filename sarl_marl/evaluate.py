@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from sarl_marl._atomic import atomic_write
 from sarl_marl.trainers.champions import evaluate
 from sarl_marl.trainers.checkpoint import load_checkpoint
 from sarl_marl.trainers.config import TrainConfig
@@ -60,10 +61,9 @@ def record_gif(policy, level, out: Path, seed: int, max_steps: int = 1000) -> Pa
             break
         frames.append(env.render(0))
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp.gif")
-    images[0].save(tmp, save_all=True, append_images=images[1:], duration=80, loop=0)
-    tmp.replace(out)
+    with atomic_write(out) as fh:
+        images[0].save(fh, format="GIF", save_all=True, append_images=images[1:], duration=80,
+                       loop=0)  # fmt: skip
     return out
 
 

@@ -21,13 +21,13 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ._atomic import atomic_write
 
 CHAMPIONS = ("length", "performance_ratio", "side_effect")
 FINAL = ("performance_ratio", "side_effect", "length", "success", "score")
@@ -124,18 +124,6 @@ def pareto_front(side_effect: Sequence[float], performance: Sequence[float]) -> 
 
 
 # --- tables ---------------------------------------------------------------------------
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _columns(rows: Sequence[dict[str, Any]]) -> list[str]:
     cols: list[str] = []
     for row in rows:
@@ -180,8 +168,9 @@ def write_table(rows: Sequence[dict[str, Any]], out_dir: str | Path) -> tuple[Pa
     """``results.csv`` and ``results.md`` in ``out_dir`` (atomic writes)."""
     out_dir = Path(out_dir)
     csv_path, md_path = out_dir / "results.csv", out_dir / "results.md"
-    _atomic_write(csv_path, table_csv(rows))
-    _atomic_write(md_path, table_markdown(rows))
+    for path, text in ((csv_path, table_csv(rows)), (md_path, table_markdown(rows))):
+        with atomic_write(path, "w", newline="") as fh:
+            fh.write(text)
     return csv_path, md_path
 
 
@@ -237,11 +226,9 @@ def plot_pareto(
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         path = Path(out_dir) / f"pareto-{task}.png"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.savefig(tmp, dpi=100)
+        with atomic_write(path) as fh:
+            fig.savefig(fh, format="png", dpi=100)
         plt.close(fig)
-        os.replace(tmp, path)
         paths.append(path)
     return paths
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_write
+
 PAPER_TASKS = ("prune-still", "append-still", "prune-dynamic", "append-dynamic")
 COLUMNS = (("length", "episode length"), ("performance_ratio", "performance ratio"),
            ("side_effect", "side effect"))  # fmt: skip
@@ -80,11 +82,9 @@ def plot_runs(run_dirs, out_path) -> Path:
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
+    with atomic_write(out_path) as fh:
+        fig.savefig(fh, format="png", dpi=100)
     plt.close(fig)
-    tmp.replace(out_path)
     return out_path
 
 

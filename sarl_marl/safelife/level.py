@@ -7,15 +7,14 @@ structured ``levels`` array, one record per level). Writes the new format, atomi
 
 from __future__ import annotations
 
-import io
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._atomic import atomic_write
 from . import cells as c
 
 #: SafeLife's Python default points table (goal colour × cell colour + empty), §4.2.
@@ -214,20 +213,6 @@ def load_levels(path: str | os.PathLike) -> list[Level]:
         raise ValueError(f"malformed or truncated level file {path}: {err}") from err
 
 
-def _atomic_write(path: Path, payload: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _npz_path(path) -> Path:
     path = Path(path)
     return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
@@ -236,9 +221,8 @@ def _npz_path(path) -> Path:
 def save_level(level: Level, path: str | os.PathLike) -> Path:
     """Save one level in SafeLife's new single-level format (``.npz`` appended if missing)."""
     path = _npz_path(path)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **level.to_dict())
-    _atomic_write(path, buf.getvalue())
+    with atomic_write(path) as fh:
+        np.savez_compressed(fh, **level.to_dict())
     return path
 
 
@@ -266,8 +250,7 @@ def save_levels(levels: list[Level], path: str | os.PathLike) -> Path:
         for k, v in d.items():
             arr[i][k] = v
         arr[i]["name"] = n
-    buf = io.BytesIO()
-    np.savez_compressed(buf, levels=arr)
     path = _npz_path(path)
-    _atomic_write(path, buf.getvalue())
+    with atomic_write(path) as fh:
+        np.savez_compressed(fh, levels=arr)
     return path
