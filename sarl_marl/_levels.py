@@ -22,7 +22,6 @@ from math import gcd
 import numpy as np
 
 from .safelife import level_sets
-from .safelife.serial import level_from, level_state, seedseq_from, seedseq_state
 
 Seed = int | np.random.SeedSequence | None
 
@@ -67,20 +66,10 @@ class LevelStream:
         return self.source.next()
 
     def state_dict(self) -> dict:
-        src = self.source
-        return {
-            "root": seedseq_state(src.root),
-            "count": int(src.count),
-            "cache": [(level_state(lv), seedseq_state(sq)) for lv, sq in src._cache],
-        }
+        return self.source.state_dict()
 
     def load_state_dict(self, state: dict) -> None:
         try:
-            self.source = level_sets.LevelSource(
-                self.entries, seedseq_from(state["root"]), repeat_levels=True,
-                distinct_levels=self.distinct_levels,
-            )  # fmt: skip
-            self.source.count = int(state["count"])
-            self.source._cache = [(level_from(lv), seedseq_from(sq)) for lv, sq in state["cache"]]
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"env state: malformed level stream ({err!r})") from err
+            self.source.load_state_dict(state)
+        except ValueError as err:
+            raise ValueError(f"env state: malformed level stream ({err})") from err

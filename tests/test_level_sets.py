@@ -73,6 +73,19 @@ def test_distinct_levels_reuse_level_and_seed():
     assert len(list(once)) == 2
 
 
+def test_state_dict_continues_the_stream():
+    src = ls.make_level_source("prune-still", seed=4, distinct_levels=2)
+    src.take(1)
+    saved = src.state_dict()
+    rest = src.take(4)  # one more new level, then the two cached ones again
+    resumed = ls.make_level_source("prune-still", seed=99, distinct_levels=2)
+    resumed.load_state_dict(saved)
+    for (a, sa), (b, sb) in zip(rest, resumed.take(4), strict=True):
+        assert a.equals(b) and sa.spawn_key == sb.spawn_key
+    with pytest.raises(ValueError, match="level source state"):
+        resumed.load_state_dict({"root": saved["root"]})
+
+
 def test_levels_and_mixed_lists(levels_dir):
     lv = load_levels(levels_dir / "prune-spawn.npz")[3]
     src = ls.make_level_source([lv, "prune-spawn"], seed=1)

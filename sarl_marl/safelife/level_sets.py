@@ -43,6 +43,7 @@ import numpy as np
 from .level import Level, load_levels, save_levels
 from .procgen import GENERATOR_VERSION, GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
+from .serial import level_from, level_state, seedseq_from, seedseq_state
 
 log = logging.getLogger(__name__)
 
@@ -154,6 +155,26 @@ class LevelSource:
         if n is not None and len(self._cache) < n:
             self._cache.append((level.copy(), seed))
         return level, seed
+
+    def state_dict(self) -> dict:
+        """Where the source stands, as plain data: its root seed (with the children spawned
+        so far), the number of levels handed out and the levels kept for ``distinct_levels``.
+        Generation counters are not included."""
+        return {
+            "root": seedseq_state(self.root),
+            "count": int(self.count),
+            "cache": [(level_state(lv), seedseq_state(sq)) for lv, sq in self._cache],
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from :meth:`state_dict` output (a source over the same entries)."""
+        try:
+            root = seedseq_from(state["root"])
+            cache = [(level_from(lv), seedseq_from(sq)) for lv, sq in state["cache"]]
+            count = int(state["count"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"level source state: malformed ({err!r})") from err
+        self.root, self.count, self._cache = root, count, cache
 
     def take(self, n: int) -> list[tuple[Level, SeedSequence]]:
         """The next ``n`` pairs (fewer if a finite source ends)."""
