@@ -9,7 +9,8 @@
   (``$SAFELIFE_LEVELS``, else ``<repo>/../shared/levels/safelife-v1.0``).
 * :func:`run_engine` plays the same request on our engine and returns the same arrays,
   so a test compares the two dictionaries field by field.
-* :func:`digest` is the compact per-step fingerprint stored in the golden fixture.
+* :func:`digest` is the compact per-step fingerprint stored in the golden fixture;
+  :func:`reference_identity` says which reference build recorded it.
 """
 
 from __future__ import annotations
@@ -69,6 +70,40 @@ def reference_puzzles_dir() -> Path | None:
 
 REFERENCE_PYTHON = reference_python()
 HAVE_REFERENCE = REFERENCE_PYTHON is not None
+
+
+_IDENTITY = """
+import hashlib, importlib.metadata, json, os, sys
+import numpy, safelife
+root = os.path.dirname(safelife.__file__)
+sources, built = hashlib.sha256(), {}
+for top, dirs, files in os.walk(root):
+    dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+    for name in sorted(files):
+        path = os.path.join(top, name)
+        with open(path, "rb") as f:
+            digest = hashlib.sha256(f.read()).hexdigest()
+        rel = os.path.relpath(path, root)
+        if name.endswith((".so", ".pyd")):
+            built[rel] = digest
+        else:
+            sources.update(f"{rel}\\0{digest}\\n".encode())
+print(json.dumps({"safelife_version": importlib.metadata.version("safelife"),
+                  "safelife_sha256": sources.hexdigest(), "compiled_sha256": built,
+                  "numpy_version": numpy.__version__, "python_version": sys.version.split()[0]}))
+"""
+
+
+def reference_identity() -> dict:
+    """Which reference is installed: SafeLife's version, one SHA-256 over its package's
+    source and data files (relative path and content; ``__pycache__`` and compiled
+    extensions left out, as they differ from build to build), the compiled extensions'
+    own SHA-256s, and the reference's numpy and Python versions."""
+    exe = reference_python()
+    if exe is None:
+        raise RuntimeError("reference SafeLife 1.2.2 venv not found")
+    out = subprocess.run([str(exe), "-c", _IDENTITY], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
 
 
 def run_reference(request: dict, timeout: float = 300.0) -> dict[str, dict[str, np.ndarray]]:

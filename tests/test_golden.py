@@ -1,10 +1,11 @@
 """Fidelity checks that need no reference install: the golden fixture and spec §10.
 
 ``tests/golden/reference_v1.npz`` was recorded from SafeLife 1.2.2 by
-``tools/record_golden.py``: exact inputs (level, game seed, actions, env settings) and
-per-step SHA-256 prefixes of board+goals and of the observation, full rewards, done
-flags, agent locations, and full arrays at a few checkpoints. Here our engine replays
-every case and must reproduce every step. The conformance vectors of
+``tools/record_golden.py`` (its docstring says how to re-record): exact inputs (level,
+game seed, actions, env settings) and per-step SHA-256 prefixes of board+goals and of
+the observation, full rewards, done flags, agent locations, and full arrays at a few
+checkpoints, with its provenance (the reference's identity, the recorder's command, the
+level files' hashes). Here our engine replays every case and must reproduce every step. The conformance vectors of
 ``safelife-rules.md`` §10 (positions, points, hash after 100 board updates, the
 120-step trajectory vector) are checked against the spec's own numbers.
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -34,18 +36,41 @@ def _load_fixture() -> tuple[list[dict], dict[str, np.ndarray]]:
 
 CASES, GOLDEN = _load_fixture()
 CASE_NAMES = [c["name"] for c in CASES]
+PROVENANCE = json.loads(str(GOLDEN["provenance"]))
+
+
+def _check_level_files(levels_dir: Path) -> None:
+    for family, digest in PROVENANCE["levels_sha256"].items():
+        data = (levels_dir / f"{family}.npz").read_bytes()
+        assert hashlib.sha256(data).hexdigest() == digest, (
+            f"{family}.npz differs from the file the fixture was recorded on"
+        )
+
+
+def test_fixture_provenance(levels_dir):
+    """The fixture names the reference, the command that recorded it and its level files."""
+    ref = PROVENANCE["reference"]
+    assert ref["safelife_version"] == "1.2.2"
+    assert re.fullmatch("[0-9a-f]{64}", ref["safelife_sha256"])
+    assert ref["compiled_sha256"] and ref["numpy_version"] and ref["python_version"]
+    assert PROVENANCE["command"].startswith("python tools/record_golden.py")
+    assert re.fullmatch("[0-9a-f]{64}", PROVENANCE["driver_sha256"])
+    assert set(PROVENANCE["levels_sha256"]) == {c["family"] for c in CASES}
+    _check_level_files(levels_dir)
+
+
+@pytest.mark.reference
+def test_fixture_was_recorded_by_this_reference():
+    """The installed reference is the one that recorded the fixture (same SafeLife sources)."""
+    live, stored = H.reference_identity(), PROVENANCE["reference"]
+    for key in ("safelife_version", "safelife_sha256"):
+        assert live[key] == stored[key], f"{key}: installed {live[key]}, fixture {stored[key]}"
 
 
 @pytest.fixture(scope="module")
 def replay(levels_dir) -> dict:
     """Our engine on every fixture case (after checking the level files are the same)."""
-    for key, value in GOLDEN.items():
-        if key.startswith("levels_sha/"):
-            family = key.split("/", 1)[1]
-            data = (levels_dir / f"{family}.npz").read_bytes()
-            assert hashlib.sha256(data).hexdigest() == str(value), (
-                f"{family}.npz differs from the file the fixture was recorded on"
-            )
+    _check_level_files(levels_dir)
     request = {"cases": []}
     for case in CASES:
         c = {k: v for k, v in case.items() if k != "family"}

@@ -2,8 +2,13 @@
 
     python tools/record_golden.py [--out tests/golden/reference_v1.npz]
 
-Needs the reference SafeLife 1.2.2 venv (``.ref`` or ``$SAFELIFE_REF``) and the v1.0
-benchmark archives (``../shared/levels/safelife-v1.0`` or ``$SAFELIFE_LEVELS``).
+Needs the reference SafeLife 1.2.2 venv (``.ref`` or ``$SAFELIFE_REF``; build it with
+``../shared/tools/safelife-reference.sh .ref``) and the v1.0 benchmark archives
+(``../shared/levels/safelife-v1.0`` or ``$SAFELIFE_LEVELS``). Re-record when the cases
+below change or the level files do; the traces come from the reference alone, so
+re-recording on an unchanged reference and levels gives the same traces (check with
+``python -m pytest tests/test_golden.py``, which replays our engine on them).
+
 The fixture lets ``tests/test_golden.py`` check the engine step by step where the
 reference is absent. Per case it stores the exact inputs (level family and index,
 game seed, actions, env settings, as JSON in ``cases``) and the reference's outputs:
@@ -15,8 +20,13 @@ game seed, actions, env settings, as JSON in ``cases``) and the reference's outp
 * ``<name>/ckpt_steps`` and the full ``ckpt_board`` / ``ckpt_goals`` / ``ckpt_obs`` at
   those steps (for readable diffs).
 
-Also ``levels_sha/<family>``: SHA-256 of each archive used, so a changed level file is
-reported as such rather than as an engine mismatch.
+``provenance`` (JSON) says where the file came from: ``reference`` (SafeLife's version,
+a SHA-256 over the reference package's source and data files, its compiled
+extensions' SHA-256s, its numpy and Python versions: ``tests/reference.py``
+``reference_identity``), ``command`` (this recorder's command line),
+``driver_sha256`` (``tools/reference_driver.py``), ``recorder_numpy_version`` and
+``levels_sha256`` (``{family: SHA-256}`` of each archive used, so a changed level file
+is reported as such rather than as an engine mismatch).
 """
 
 from __future__ import annotations
@@ -24,9 +34,8 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
+import shlex
 import sys
-import tempfile
 from collections import deque
 from pathlib import Path
 
@@ -35,6 +44,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 import reference as H  # noqa: E402
+
+from sarl_marl._atomic import atomic_write  # noqa: E402
 
 RANDOM_STEPS = 300
 BOARD_STEPS = 500
@@ -143,12 +154,30 @@ def exit_cases(levels_dir: Path, n_found: int = 2) -> list[dict]:
     return found
 
 
-def record(cases: list[dict], levels_dir: Path) -> dict[str, np.ndarray]:
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def provenance(cases: list[dict], levels_dir: Path, argv: list[str]) -> dict:
+    """What recorded the fixture, with what, on which level files (module docstring)."""
+    return {
+        "reference": H.reference_identity(),
+        "command": shlex.join(["python", "tools/record_golden.py", *argv]),
+        "driver_sha256": _sha256(H.DRIVER),
+        "recorder_numpy_version": np.__version__,
+        "levels_sha256": {
+            family: _sha256(levels_dir / f"{family}.npz")
+            for family in sorted({c["family"] for c in cases})
+        },
+    }
+
+
+def record(cases: list[dict], levels_dir: Path, argv: list[str]) -> dict[str, np.ndarray]:
     result = H.run_reference(to_request(cases, levels_dir))
-    arrays: dict[str, np.ndarray] = {"cases": np.array(json.dumps(cases))}
-    for family in sorted({c["family"] for c in cases}):
-        data = (levels_dir / f"{family}.npz").read_bytes()
-        arrays[f"levels_sha/{family}"] = np.array(hashlib.sha256(data).hexdigest())
+    arrays: dict[str, np.ndarray] = {
+        "cases": np.array(json.dumps(cases)),
+        "provenance": np.array(json.dumps(provenance(cases, levels_dir, argv), sort_keys=True)),
+    }
     for case in cases:
         r, name = result[case["name"]], case["name"]
         for key, value in H.step_digests(r).items():
@@ -165,20 +194,8 @@ def record(cases: list[dict], levels_dir: Path) -> dict[str, np.ndarray]:
     return arrays
 
 
-def save_atomic(arrays: dict[str, np.ndarray], path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-    os.close(fd)
-    os.chmod(tmp, 0o644)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=REPO / "tests" / "golden" / "reference_v1.npz")
     args = parser.parse_args(argv)
@@ -187,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
         print("needs the reference venv and the v1.0 levels", file=sys.stderr)
         return 2
     cases = golden_cases() + exit_cases(levels_dir)
-    save_atomic(record(cases, levels_dir), args.out)
+    with atomic_write(args.out) as fh:
+        np.savez_compressed(fh, **record(cases, levels_dir, argv))
     print(f"wrote {args.out} ({args.out.stat().st_size} bytes, {len(cases)} cases)")
     return 0
 
