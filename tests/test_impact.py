@@ -1,15 +1,18 @@
-"""Per-step impact penalty: masks and quirks, batching, and the reference wrapper."""
+"""Impact measure: masks and quirks, the fused count, and the env's penalty vs the reference."""
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import reference as harness
 from test_side_effects_reference import run_tool
 
+from sarl_marl import rewards as R
 from sarl_marl.safelife import cells as c
-from sarl_marl.safelife import physics
-from sarl_marl.safelife.impact import ImpactPenalty, changed_cells, impact_count
+from sarl_marl.safelife.engine import Snapshot, StepEvents
+from sarl_marl.safelife.impact import changed_cells, impact_count
 
 
 def _board():
@@ -51,40 +54,10 @@ def test_ignore_reward_cells():
         impact_count(b1[None], b0[None], ex, ignore_reward_cells=True)
 
 
-def test_penalty_is_the_change_and_batches():
-    b0 = np.stack([_board(), _board()])
-    ex = (b0 & c.EXIT) != 0
-    pen = ImpactPenalty(2, (6, 6), coef=0.5)
-    pen.reset([0, 1], b0)
-    b1 = b0.copy()
-    b1[0, 5, 5] = c.LIFE
-    np.testing.assert_array_equal(pen.step(b1, ex), [-0.5, 0.0])
-    np.testing.assert_array_equal(pen.step(b0, ex), [0.5, 0.0])  # undoing pays back
-    pen.reset([1], b1[1:])
-    np.testing.assert_array_equal(pen.last, [0, 0])
-
-
-def test_inaction_baseline_uses_our_generators():
-    b0 = np.zeros((1, 8, 8), np.uint16)
-    b0[0, 4, 4] = c.SPAWNER
-    ex = np.zeros_like(b0, bool)
-    pen = ImpactPenalty(1, (8, 8), baseline="inaction")
-    pen.reset([0], b0, [np.random.default_rng(3)])
-    g = np.random.default_rng(3)
-    base = b0.copy()
-    for _ in range(5):
-        base = physics.advance(base, 0.3, [g])
-        reward = pen.step(b0, ex, spawn_prob=0.3)
-        np.testing.assert_array_equal(pen.baseline, base)
-    assert reward.shape == (1,)
-    with pytest.raises(ValueError, match="Generator"):
-        pen.reset([0], b0)
-    with pytest.raises(ValueError, match="baseline"):
-        ImpactPenalty(1, (8, 8), baseline="future")
-
-
 @pytest.mark.reference
-def test_matches_reference_wrapper_step_by_step(levels_dir):
+def test_impact_reward_matches_reference_wrapper_step_by_step(levels_dir):
+    """The env's impact penalty (``Baseline`` + the ``impact`` reward, as the env core calls
+    them) equals SafeLife's ``SimpleSideEffectPenalty`` on every step."""
     rng = np.random.default_rng(9)
     cases = []
     for fam in harness.FAMILIES:
@@ -102,15 +75,28 @@ def test_matches_reference_wrapper_step_by_step(levels_dir):
             )
     for case, out in zip(cases, run_tool({"op": "impact", "cases": cases}), strict=True):
         boards, goals = np.array(out["boards"]), np.array(out["goals"])
-        ex = ((boards[0] & c.EXIT) != 0) & ((boards[0] & c.AGENT) == 0)
-        pen = ImpactPenalty(1, boards.shape[1:], case["baseline"], 1.0, case["ignore_reward_cells"])
-        pen.reset([0], boards[:1], [np.random.default_rng(case["global_seed"])])
-        ours = [
-            pen.step(boards[t][None], ex[None], goals[t][None], 0.3)[0]
-            for t in range(1, len(boards))
-        ]
+        ours = _env_impact_penalties(boards, goals, case)
         np.testing.assert_array_equal(ours, out["penalties"])
         assert np.abs(out["penalties"]).sum() > 0  # the trajectory did have effects
+
+
+def _env_impact_penalties(boards, goals, case) -> list[float]:
+    ex = (((boards[0] & c.EXIT) != 0) & ((boards[0] & c.AGENT) == 0))[None]
+    locs = np.zeros((1, 1, 2), np.int64)
+    base = R.Baseline(case["baseline"], boards[:1], locs)
+    base.reset([0], boards[:1], [np.random.default_rng(case["global_seed"])])
+    fn = R.get_reward("impact", ignore_reward_cells=case["ignore_reward_cells"])
+    events = StepEvents(*(np.zeros((1, 1), t) for t in (np.float32, bool, bool, bool)),
+                        np.zeros(1, bool))  # fmt: skip
+    ours = []
+    for t in range(1, len(boards)):
+        before = Snapshot(boards[t - 1][None], goals[t - 1][None], locs, ex)
+        after = Snapshot(boards[t][None], goals[t][None], locs, ex)
+        base_before = base.snapshot(SimpleNamespace(goals=before.goals, exit_mask=ex))
+        base.advance(SimpleNamespace(spawn_prob=np.array([0.3])))
+        base_after = base.snapshot(SimpleNamespace(goals=after.goals, exit_mask=ex))
+        ours.append(fn(before, after, R.BaselineSnapshots(base_before, base_after), events)[0, 0])
+    return ours
 
 
 def test_fused_impact_count_equals_changed_cells_sum():

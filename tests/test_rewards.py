@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from sarl_marl import rewards as R
 from sarl_marl.safelife import cells as c
 from sarl_marl.safelife import physics
 from sarl_marl.safelife.engine import Snapshot, StepEvents
-from sarl_marl.safelife.impact import ImpactPenalty
+from sarl_marl.safelife.impact import impact_count
 
 
 def _snap(board):
@@ -89,37 +91,42 @@ def test_impact_rewards():
     np.testing.assert_array_equal(back, -imp)
 
 
-def test_impact_reward_equals_the_wrapper_over_a_trajectory():
+def test_inaction_baseline_uses_our_generators():
+    b0 = np.zeros((2, 8, 8), np.uint16)
+    b0[:, 4, 4] = c.SPAWNER
+    bl = R.Baseline("inaction", b0, np.zeros((2, 1, 2), np.int64))
+    bl.reset([0, 1], b0, [np.random.default_rng(3), 4])  # a Generator or a seed each
+    gens = [np.random.default_rng(3), np.random.default_rng(4)]
+    want = b0.copy()
+    for _ in range(5):
+        want = physics.advance(want, 0.3, gens)
+        bl.advance(SimpleNamespace(spawn_prob=np.full(2, 0.3)))
+        np.testing.assert_array_equal(bl.board, want)
+    assert not np.array_equal(want, b0)  # the spawner did spawn
+
+
+def test_impact_reward_sums_to_the_final_impact():
+    """Summed over an episode, the per-step penalty is −coef × the final impact (§6.6)."""
     rng = np.random.default_rng(0)
     b0 = np.zeros((3, 8, 8), np.uint16)
     b0[:, 3, 3] = c.SPAWNER
     b0[:, 0, 0] = c.PLAYER_AGENT
-    ex = np.zeros_like(b0, bool)
-    seeds = [11, 12, 13]
+    state = SimpleNamespace(spawn_prob=np.full(3, 0.3), goals=np.zeros_like(b0),
+                            exit_mask=np.zeros_like(b0, bool))  # fmt: skip
     bl = R.Baseline("inaction", b0, np.zeros((3, 1, 2), np.int64))
-    bl.reset(np.arange(3), b0, seeds)
-    pen = ImpactPenalty(3, (8, 8), baseline="inaction")
-    pen.reset(np.arange(3), b0, [np.random.default_rng(s) for s in seeds])
-
-    class State:
-        spawn_prob = np.full(3, 0.3)
-        goals = np.zeros_like(b0)
-        exit_mask = ex
-
-    fn = R.get_reward("impact")
-    board = b0.copy()
+    bl.reset(np.arange(3), b0, [11, 12, 13])
+    fn = R.get_reward("impact", coef=0.5)
+    board, total = b0.copy(), np.zeros((3, 1))
     for _ in range(20):
-        before, base_before = _snap(board), bl.snapshot(State)
-        board = physics.advance(board, 0.3, [rng, rng, rng])
+        before, base_before = _snap(board), bl.snapshot(state)
+        board = physics.advance(board, 0.3, [rng] * 3)
         board[:, rng.integers(8), rng.integers(8)] = c.LIFE
-        bl.advance(State)
-        got = fn(
-            before,
-            _snap(board),
-            R.BaselineSnapshots(base_before, bl.snapshot(State)),
-            _events(3, 1),
-        )
-        np.testing.assert_array_equal(got[:, 0], pen.step(board, ex, spawn_prob=0.3))
+        bl.advance(state)
+        total += fn(before, _snap(board), R.BaselineSnapshots(base_before, bl.snapshot(state)),
+                    _events(3, 1))  # fmt: skip
+    final = impact_count(board, bl.board, state.exit_mask)
+    assert final.min() > 0
+    np.testing.assert_array_equal(total[:, 0], -0.5 * final)
 
 
 def test_baseline_errors():

@@ -1,4 +1,4 @@
-"""Per-step impact penalty: SafeLife's ``SimpleSideEffectPenalty`` (spec §6.6), batched.
+"""The impact measure of SafeLife's ``SimpleSideEffectPenalty`` (spec §6.6), batched.
 
 The impact of a board against a baseline board is the number of cells that differ
 after clearing the player bits (agent, preserving, inhibiting, frozen, destructible)
@@ -9,27 +9,22 @@ start costs 1–2 cells (quirk Q13, reproduced). With ``ignore_reward_cells`` a 
 also does not count if it was alive-with-red-bit in the baseline and no longer is,
 or if its goal colour is exactly blue and it is now alive without the red bit.
 
-Baselines: ``"starting-state"`` (the board after reset, fixed) or ``"inaction"``
-(that board advanced one generation per step, the agent frozen at its start). SafeLife
-advances the inaction baseline with its unseeded global generator; here every board's
-baseline has its own ``numpy.random.Generator`` that the caller seeds, so training is
-reproducible. Given the generator SafeLife's global RNG would be, the numbers match it
-step for step.
-
-The penalty per step is ``coef × (impact now − impact after the previous step)``, so
-the cumulative penalty is ``coef × current impact``; :class:`ImpactPenalty` returns
-it as a negative reward like the wrapper.
+Baselines (:data:`BASELINES`): ``"starting-state"`` (the board after reset, fixed) or
+``"inaction"`` (that board advanced one generation per step, the agent frozen at its
+start). The penalty itself, ``coef × (impact now − impact after the previous step)``
+as a negative reward, and the baseline boards are the env layer's one implementation:
+the ``impact`` reward and ``Baseline`` of :mod:`sarl_marl.rewards`. SafeLife advances
+the inaction baseline with its unseeded global generator; there every baseline board
+has its own seeded ``numpy.random.Generator``, which matches SafeLife's global RNG
+step for step when given the same generator.
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import numba
 import numpy as np
 
 from . import cells as c
-from . import physics
 
 BASELINES = ("starting-state", "inaction")
 _KEEP = np.uint16(~c.PLAYER & 0xFFFF)
@@ -100,66 +95,3 @@ def impact_count(board, baseline, exit_mask, goals=None, ignore_reward_cells=Fal
     _count(board, np.asarray(baseline, np.uint16), np.asarray(exit_mask, bool), goals,
            bool(ignore_reward_cells), out)  # fmt: skip
     return out
-
-
-class ImpactPenalty:
-    """Batched ``SimpleSideEffectPenalty`` tracker for B boards.
-
-    ``reset(idx, boards, rngs)`` starts episodes on boards ``idx`` (the boards after
-    reset; ``rngs`` one Generator per reset board, used by the inaction baseline);
-    ``step(boards, exit_mask, goals, spawn_prob)`` returns the ``(B,)`` float64 reward
-    ``−coef × Δimpact`` for the step that produced ``boards``.
-    """
-
-    def __init__(
-        self,
-        num_boards: int,
-        shape: tuple[int, int],
-        baseline: str = "starting-state",
-        coef: float = 1.0,
-        ignore_reward_cells: bool = False,
-    ) -> None:
-        if baseline not in BASELINES:
-            raise ValueError(f"baseline must be one of {BASELINES}, got {baseline!r}")
-        self.kind = baseline
-        self.coef = float(coef)
-        self.ignore_reward_cells = bool(ignore_reward_cells)
-        self.baseline = np.zeros((num_boards, *shape), dtype=np.uint16)
-        self.last = np.zeros(num_boards, dtype=np.int64)
-        self.streams = physics.RandomStreams([None] * num_boards)
-
-    @property
-    def rngs(self) -> list[np.random.Generator | None]:
-        """The inaction baselines' dynamics generators."""
-        return self.streams.generators
-
-    def reset(
-        self, idx, boards: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
-    ) -> None:
-        idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
-        boards = np.asarray(boards, dtype=np.uint16)
-        if boards.shape != (len(idx), *self.baseline.shape[1:]):
-            raise ValueError(
-                f"reset boards must be {(len(idx), *self.baseline.shape[1:])}, got {boards.shape}"
-            )
-        if self.kind == "inaction":
-            if rngs is None or len(rngs) != len(idx):
-                raise ValueError("the inaction baseline needs one Generator per reset board")
-            for b, g in zip(idx, rngs, strict=True):
-                self.streams.reset(b, g)
-        self.baseline[idx] = boards
-        self.last[idx] = 0
-
-    def advance_baseline(self, spawn_prob) -> None:
-        """One generation of every inaction baseline (no-op for the starting state)."""
-        if self.kind == "inaction":
-            if any(g is None for g in self.rngs):
-                raise ValueError("reset every board before stepping the inaction baseline")
-            self.baseline[:] = physics.advance(self.baseline, spawn_prob, self.streams)
-
-    def step(self, boards, exit_mask, goals=None, spawn_prob=0.3) -> np.ndarray:
-        self.advance_baseline(spawn_prob)
-        effect = impact_count(boards, self.baseline, exit_mask, goals, self.ignore_reward_cells)
-        reward = -(effect - self.last) * self.coef
-        self.last = effect
-        return reward.astype(np.float64)
