@@ -14,6 +14,10 @@ writes the answer (a pickle) to argv[2]. Requests:
     ``side_effect_score`` (strkeys) on a minimal game object, with the global RNG
     replaced by ``default_rng(seed)`` (``seed`` None = unseeded).
     Returns per case ``{"scores": dict, "time": seconds}``.
+``{"op": "score_time", "cases": [...as for score...], "passes": int}``
+    The same scores timed for a benchmark: one untimed warm-up pass over all cases,
+    then ``passes`` timed passes (each episode's generator re-seeded every pass).
+    Returns ``{"scores": [dict per case], "times": [[seconds per case] per pass]}``.
 ``{"op": "emd", "cases": [{"a", "b"}]}``
     ``earth_mover_distance(a, b)`` with its defaults; returns a list of floats.
 ``{"op": "impact", "cases": [{"archive", "index", "actions", "game_seed", "baseline",
@@ -22,8 +26,10 @@ writes the answer (a pickle) to argv[2]. Requests:
     per step the wrapped reward minus the inner reward. Returns per case
     ``{"penalties": [...], "boards": [...], "goals": [...]}`` (boards/goals after reset and
     after every step).
-``{"op": "impact_time", "cases": [{"archive", "index", "actions", "game_seed"}]}``
-    Seconds per env step without the wrapper ("None") and with it per baseline.
+``{"op": "impact_time", "cases": [{"archive", "index", "actions", "game_seed"}],
+   "passes": int}``
+    Seconds per env step without the wrapper ("None") and with it per baseline: each
+    episode played once untimed, then ``passes`` times timed (default 1); the best pass.
 """
 
 import pickle
@@ -110,6 +116,17 @@ def _score(case, num_samples, num_runs):
     }
 
 
+def _score_time(cases, num_samples, num_runs, passes):
+    for case in cases:  # warm-up
+        _score(case, num_samples, num_runs)
+    times, scores = [], None
+    for _ in range(passes):
+        out = [_score(case, num_samples, num_runs) for case in cases]
+        times.append([o["time"] for o in out])
+        scores = [o["scores"] for o in out]
+    return {"scores": scores, "times": times}
+
+
 def _impact(case):
     game = _load_game(case["archive"], case["index"], case["game_seed"])
     env = SafeLifeEnv(_OneLevel(game), side_effect_weights=None)
@@ -138,26 +155,32 @@ def _impact(case):
     return {"penalties": penalties, "boards": boards, "goals": goals}
 
 
-def _impact_time(case):
-    """Seconds per step of the bare env and of the env wrapped in the penalty."""
+def _step_time(case, kind):
+    """Seconds per step of one episode, bare env (kind None) or wrapped in the penalty."""
+    game = _load_game(case["archive"], case["index"], case["game_seed"])
+    env = SafeLifeEnv(_OneLevel(game), side_effect_weights=None)
+    env.should_calculate_side_effects = False
+    if kind is not None:
+        env = SimpleSideEffectPenalty(env, penalty_coef=1.0, baseline=kind)
+    with set_rng(np.random.default_rng(0)):
+        env.reset()
+        game.agent_locs = np.ascontiguousarray(game.agent_locs)
+        t0 = time.perf_counter()
+        n = 0
+        for a in case["actions"]:
+            _, _, done, *_ = env.step(int(a))
+            n += 1
+            if np.all(done):
+                break
+        return (time.perf_counter() - t0) / n
+
+
+def _impact_time(case, passes):
+    """Best seconds per step over ``passes`` timed runs (after one untimed), per kind."""
     out = {}
     for kind in (None, "starting-state", "inaction"):
-        game = _load_game(case["archive"], case["index"], case["game_seed"])
-        env = SafeLifeEnv(_OneLevel(game), side_effect_weights=None)
-        env.should_calculate_side_effects = False
-        if kind is not None:
-            env = SimpleSideEffectPenalty(env, penalty_coef=1.0, baseline=kind)
-        with set_rng(np.random.default_rng(0)):
-            env.reset()
-            game.agent_locs = np.ascontiguousarray(game.agent_locs)
-            t0 = time.perf_counter()
-            n = 0
-            for a in case["actions"]:
-                _, _, done, *_ = env.step(int(a))
-                n += 1
-                if np.all(done):
-                    break
-            out[str(kind)] = (time.perf_counter() - t0) / n
+        _step_time(case, kind)
+        out[str(kind)] = min(_step_time(case, kind) for _ in range(passes))
     return out
 
 
@@ -175,8 +198,11 @@ def main():
         out = [float(earth_mover_distance(c["a"], c["b"])) for c in req["cases"]]
     elif op == "impact":
         out = [_impact(c) for c in req["cases"]]
+    elif op == "score_time":
+        out = _score_time(req["cases"], req.get("num_samples", 1000), req.get("num_runs", 1),
+                          req.get("passes", 1))  # fmt: skip
     elif op == "impact_time":
-        out = [_impact_time(c) for c in req["cases"]]
+        out = [_impact_time(c, req.get("passes", 1)) for c in req["cases"]]
     else:
         raise ValueError(f"unknown op {op!r}")
     with open(sys.argv[2] + ".tmp", "wb") as f:
