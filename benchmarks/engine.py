@@ -4,9 +4,14 @@
 
 Figures (one core; the reference runs in its own venv as a subprocess):
 1. raw board updates/s: our batched ``physics.advance`` on B boards of 26×26 vs the
-   reference C ``advance_board`` called one board at a time;
-2. full agent-steps/s at B (actions, update, points, 25×25×15 observation) vs the
-   reference ``SafeLifeEnv.step`` with the same view and channels, side effects off;
+   reference C ``advance_board`` called one board at a time (board update only, both);
+2. agent-steps/s at B, **engine vs env**: our engine alone (``engine.step``: actions,
+   update, points, done flags; ``observe``: 25×25×15 observation) vs the reference's
+   whole env (``SafeLifeEnv.step`` with the same view and channels, side effects off).
+   Our env layer (reward channels, baselines, episode metrics) is not in our figure;
+   ``benchmarks/env.py`` compares env with env. Resets are alike: both sides play
+   ``--steps`` steps per board, every episode ends at an exit, a death or the
+   1000-step limit, and the next episode loads the archive's next level;
 3. the same at B = 1.
 Ratios > 1 mean we are faster. Absolute numbers on a shared 2-core machine are noise:
 ours and the reference alternate, twice each, and each side's better figure is kept.
@@ -108,27 +113,36 @@ def bench_boards(levels, batch: int) -> float:
 
 
 def bench_steps(levels, batch: int, steps: int) -> float:
-    lv = (levels * 3)[:batch]
-    state = engine.init_state(lv, list(range(batch)))
+    """Agent-steps/s of ``engine.step`` + ``observe``, ``steps`` steps on each of B boards.
+
+    Board i plays levels i, i + B, i + 2B, … of the archive: when its episode ends (exit,
+    death or the time limit) it loads the next one, as the reference's iterator does.
+    """
+    nxt = np.arange(batch)
+    state = engine.init_state([levels[i % len(levels)] for i in nxt], [int(i) for i in nxt])
     rng = np.random.default_rng(1)
     out = np.empty((batch, 1, 25, 25, len(TRAINING_CHANNELS)), np.uint8)
-    engine.step(state, np.zeros((batch, 1), np.int64))
+    engine.step(state, np.zeros((batch, 1), np.int64))  # compile
+    engine.reset_boards(state, [0], [levels[0]], [0])
     observe(state, out=out)
-    n_iter = max(steps // batch, 20)
-    acts = rng.integers(0, 9, (n_iter, batch, 1))
+    acts = rng.integers(0, 9, (steps, batch, 1))
     t = time.perf_counter()
-    for k in range(n_iter):
+    for k in range(steps):
         ev = engine.step(state, acts[k])
         done = np.flatnonzero(ev.over.all(axis=1))
         if len(done):
-            engine.reset_boards(state, done, [lv[i] for i in done], [int(i) + k for i in done])
+            nxt[done] += batch
+            engine.reset_boards(state, done, [levels[j % len(levels)] for j in nxt[done]],
+                                [int(j) for j in nxt[done]])  # fmt: skip
         observe(state, out=out)
-    return n_iter * batch / (time.perf_counter() - t)
+    return steps * batch / (time.perf_counter() - t)
+
+
+NO_REF = "reference not built: see ../shared/tools/safelife-reference.sh .ref (or $SAFELIFE_REF)"
 
 
 def run_reference(path: Path, steps: int, families: list[str]) -> dict | None:
     if not REF_PY.exists():
-        print(f"reference not found at {REF_PY}: our figures only")
         return None
     res = subprocess.run(
         [str(REF_PY), "-c", REF_CODE, str(path), str(steps), json.dumps(TRAINING_CHANNELS),
@@ -150,7 +164,7 @@ def _best(a: dict | None, b: dict | None) -> dict | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--levels", default=str(REPO.parent / "shared/levels/safelife-v1.0"))
-    ap.add_argument("--steps", type=int, default=3000, help="reference env steps")
+    ap.add_argument("--steps", type=int, default=3000, help="steps per board (both sides)")
     ap.add_argument("--batch", type=int, default=256)
     args = ap.parse_args()
     path = Path(args.levels) / "prune-spawn.npz"
@@ -165,22 +179,30 @@ def main() -> None:
         ref = _best(ref, run_reference(path, args.steps, families))
         for f in families:
             boards[f] = max(boards[f], bench_boards(load_levels(f), args.batch))
-        steps_b = max(steps_b, bench_steps(levels, args.batch, 50 * args.batch))
+        steps_b = max(steps_b, bench_steps(levels, args.batch, args.steps))
         steps_1 = max(steps_1, bench_steps(levels, 1, args.steps))
-    nan = float("nan")
     print(
-        f"board 26x26, B={args.batch}; env steps on {path.name}, obs 25x25x{len(TRAINING_CHANNELS)}"
+        f"board 26x26, B={args.batch}; agent steps on {path.name}, {args.steps} per board, "
+        f"obs 25x25x{len(TRAINING_CHANNELS)}"
     )
-    print(f"{'figure':40s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
-    rows = [(f"board updates/s, {Path(f).stem}", v, ref["board_updates_per_s"][f] if ref else nan, 5)
+    print("ours: physics.advance batched | engine.step + observe (engine only, no env layer)")
+    print("reference: C advance_board one board at a time | SafeLifeEnv.step (the whole env)")
+    print(f"{'figure':46s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
+    rows = [(f"board updates/s, {Path(f).stem}", v, ref and ref["board_updates_per_s"][f], 5)
             for f, v in boards.items()]  # fmt: skip
-    mean_ratio = np.exp(np.mean([np.log(v / r) for _, v, r, _ in rows]))
     rows += [
-        (f"agent-steps/s, B={args.batch}", steps_b, ref["env_steps_per_s"] if ref else nan, 20),
-        ("agent-steps/s, B=1", steps_1, ref["env_steps_per_s"] if ref else nan, 1),
+        (f"agent-steps/s engine vs env, B={args.batch}", steps_b, ref and ref["env_steps_per_s"], 20),
+        ("agent-steps/s engine vs env, B=1", steps_1, ref and ref["env_steps_per_s"], 1),
     ]
     for name, val, rv, target in rows:
-        print(f"{name:40s} {val:12.0f} {rv:12.0f} {val / rv:8.1f}x >= {target}x")
+        if rv is None:
+            print(f"{name:46s} {val:12.0f} {'-':>12s} {'-':>8s}")
+        else:
+            print(f"{name:46s} {val:12.0f} {rv:12.0f} {val / rv:8.1f}x >= {target}x")
+    if ref is None:
+        print(NO_REF)
+        return
+    mean_ratio = np.exp(np.mean([np.log(v / r) for _, v, r, _ in rows[: len(boards)]]))
     print(f"board updates: geometric-mean ratio over the {len(boards)} families {mean_ratio:.1f}x")
 
 
