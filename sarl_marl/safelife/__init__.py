@@ -9,7 +9,9 @@ Layout (state is data, behaviour is functions of it):
 * :mod:`.observe`, :mod:`.render` — egocentric observations; ANSI and RGB views;
 * :mod:`.level` — SafeLife ``.npz`` level files; :mod:`.level_sets`, :mod:`.procgen`
   — level sources and procedural generation;
-* :mod:`.side_effects`, :mod:`.impact` — SafeLife's side-effect metrics.
+* :mod:`.side_effects`, :mod:`.impact` — SafeLife's side-effect metrics;
+* :mod:`._cache` — the on-disk caches (numba's machine code, the level sets), keyed by
+  the source code that fills them.
 
 Quick use::
 
@@ -21,8 +23,12 @@ Quick use::
     obs = observe(state)                          # (B, A, 25, 25, 15) uint8
 """
 
-from .level import Level, load_levels, save_level, save_levels
-from .observe import DEFAULT_CHANNELS, TRAINING_CHANNELS
+from ._cache import install_numba_cache
+
+install_numba_cache()  # before any module below defines a cached numba function
+
+from .level import Level, load_levels, save_level, save_levels  # noqa: E402
+from .observe import DEFAULT_CHANNELS, TRAINING_CHANNELS  # noqa: E402
 
 __all__ = [
     "DEFAULT_CHANNELS",
