@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import logging
 
 import numba
@@ -112,6 +113,42 @@ def test_same_seed_same_level_and_seeds_differ():
         assert a.equals(b) and np.array_equal(a.board, b.board)
         assert np.array_equal(a.goals, b.goals)
         assert not np.array_equal(a.board, generate(name, 12)[0].board)
+
+
+#: SHA-256 prefixes of the ``levels`` fixture (3 seeds of every config). A change that
+#: alters generated levels updates these in the same commit and says why in its message;
+#: so does a numpy upgrade that changes ``Generator`` streams.
+PINNED_LEVELS = {
+    "append-dynamic": "46eff47f55dd059c",
+    "append-spawn": "4e641385153b69ff",
+    "append-still": "2dac9296184cd7de",
+    "append-still-easy": "5a37761cfe0d3079",
+    "challenge": "671b36f49aed1127",
+    "navigation": "f60799deabbb6004",
+    "prune-dynamic": "443def5ebeb4fb6c",
+    "prune-spawn": "008e31f1520817aa",
+    "prune-still": "8d5a9ae9a9475770",
+    "prune-still-easy": "a28514a0afab733a",
+    "prune-still-hard": "d1cb9d4b26d86aef",
+}
+
+
+def _levels_digest(levels) -> str:
+    h = hashlib.sha256()
+    for lv in levels:
+        for key, value in sorted(lv.to_dict().items()):
+            a = np.asarray(value)
+            h.update(f"{key}:{a.dtype.str}:{a.shape}:".encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+def test_generated_levels_are_pinned(levels):
+    """Same draws, same levels: generator output over every config is fixed."""
+    assert set(PINNED_LEVELS) == set(CONFIG_NAMES)
+    got = {name: _levels_digest(lvs) for name, lvs in levels.items()}
+    changed = sorted(name for name in got if got[name] != PINNED_LEVELS[name])
+    assert not changed, f"generated levels changed for {changed}: {got}"
 
 
 def test_prune_and_append_share_the_layout():

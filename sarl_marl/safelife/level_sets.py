@@ -22,7 +22,9 @@ it stops after those N. Procedural levels are titled ``<config>-e<k>``.
 :func:`test_set` is a fixed set of 100 levels per task made by our generator from
 :data:`TEST_SET_SEED` on the spawn-key branch :data:`TEST_BRANCH`, disjoint from every
 training stream (whose level seeds have spawn keys ``(k,)``); it is generated on first
-use and cached atomically under :func:`cache_dir`. :func:`evaluation_set` prefers
+use and cached atomically under :func:`cache_dir`, keyed by the generator's source, the
+config and numpy's version (:func:`test_set_key`), so a change that alters the levels
+can never reuse old ones. :func:`evaluation_set` prefers
 SafeLife's own v1.0 files when present. :func:`make_fixed_set` saves N generated levels
 as an archive that :func:`make_level_source` can read back.
 """
@@ -40,8 +42,9 @@ from typing import Any
 
 import numpy as np
 
+from ._cache import cache_dir, generator_digest
 from .level import Level, load_levels, save_levels
-from .procgen import GENERATOR_VERSION, GenStats, ProcgenConfig, generate, load_config
+from .procgen import GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
 from .serial import level_from, level_state, seedseq_from, seedseq_state
 
@@ -216,22 +219,20 @@ def make_fixed_set(spec: Any, n: int, seed: int, path: str | os.PathLike) -> Pat
 # --- fixed test sets -----------------------------------------------------------------
 
 
-def cache_dir() -> Path:
-    """``$SARL_MARL_CACHE``, else ``$XDG_CACHE_HOME/sarl_marl``, else ``~/.cache/sarl_marl``."""
-    env = os.environ.get("SARL_MARL_CACHE")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "sarl_marl"
-
-
 def _test_seeds(n: int) -> list[SeedSequence]:
     return [SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k)) for k in range(n)]
 
 
-def _config_digest(cfg: ProcgenConfig) -> str:
+def test_set_key(cfg: ProcgenConfig) -> str:
+    """The cache key of a config's generated levels: a SHA-256 prefix over the generator's
+    source (:func:`._cache.generator_digest`), the config's contents and numpy's version
+    (``Generator`` methods may change their streams between numpy versions)."""
     text = json.dumps(cfg.params, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    key = f"{generator_digest()}\n{text}\n{np.__version__}"
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+test_set_key.__test__ = False  # not a pytest test when imported into a test module
 
 
 def test_set(
@@ -240,16 +241,13 @@ def test_set(
     """The fixed test set of a procedural config: ``n`` levels and their seeds.
 
     Level k has seed ``SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k))``. The
-    levels are cached (atomically) in ``cache`` / :func:`cache_dir`, keyed by the
-    config contents and :data:`GENERATOR_VERSION`; a damaged cache file is rebuilt.
+    levels are cached (atomically) in ``cache`` / :func:`cache_dir` ``/ "levels"``, keyed
+    by :func:`test_set_key`; a damaged cache file is rebuilt.
     """
     cfg = load_config(task)
     seeds = _test_seeds(n)
     folder = Path(cache) if cache is not None else cache_dir() / "levels"
-    path = (
-        folder
-        / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-g{GENERATOR_VERSION}-{_config_digest(cfg)}.npz"
-    )
+    path = folder / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-{test_set_key(cfg)}.npz"
     levels = None
     if path.is_file():
         try:

@@ -24,14 +24,11 @@ from .assemble import generate_level
 from .config import CONFIG_NAMES, ProcgenConfig, load_config
 from .layers import GenStats
 
-#: bump when a change to the generator changes the levels made from a seed
-GENERATOR_VERSION = 1
 #: spawn-key element of a level seed's generation stream (dynamics use the seed itself)
 GENERATION_KEY = 2**32 - 1
 
 __all__ = [
     "CONFIG_NAMES",
-    "GENERATOR_VERSION",
     "GenStats",
     "ProcgenConfig",
     "generate",
