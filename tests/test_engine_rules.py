@@ -259,6 +259,21 @@ def test_observation_recentres_and_moves_exit_to_edge():
     assert planes[0, 0, :, :, 0].tolist() == [[0, 0, 0], [0, 1, 0], [0, 0, 0]]
 
 
+def test_rendered_views_recentre_like_observations(levels_dir):
+    """``render.recenter`` and the observation share one recentring rule (§5.2)."""
+    from sarl_marl.safelife.render import recenter
+
+    st = engine.init_state(load_levels(levels_dir / "navigation.npz")[:3], [0, 1, 2])
+    for t in range(30):
+        for view in ((25, 25), (7, 11), (40, 33)):
+            words = observe(st, view_shape=view, channels=None)
+            for b in range(3):
+                exits = st.exit_locs[b, : st.n_exits[b]]
+                drawn = recenter(st.board[b], st.agent_locs[b, 0], view, exits)
+                np.testing.assert_array_equal(drawn, words[b, 0] & 0xFFFF)
+        engine.step(st, np.full((3, 1), [2, 3, 1, 4, 6, 2][t % 6]))
+
+
 @pytest.mark.parametrize("nc", [3, 8, 9, 12, 15, 16, 17, 19, 24, 25])
 def test_plane_observations_equal_bits_of_the_word_view(levels_dir, nc):
     """Every channel layout (the 8-byte-store path for 9..24 channels, the byte path

@@ -37,6 +37,25 @@ def _exit_pixel(ey, ex, y0, x0, vh, vw, bh, bw):
     return min(max(dy + vh // 2, 0), vh - 1), min(max(dx + vw // 2, 0), vw - 1)
 
 
+def view_rows_cols(center, view_shape, board_shape) -> tuple[np.ndarray, np.ndarray]:
+    """Board rows and columns of the egocentric view centred on ``center`` (§5.2).
+
+    The one implementation of SafeLife's ``recenter_view`` indexing, shared by the
+    observation kernels and :func:`.render.recenter`.
+    """
+    (vh, vw), (bh, bw) = view_shape, board_shape
+    ys, xs = np.empty(vh, np.int64), np.empty(vw, np.int64)
+    _view_index(int(center[0]), int(center[1]), vh, vw, bh, bw, ys, xs)
+    return ys, xs
+
+
+def exit_view_pixel(exit_loc, center, view_shape, board_shape) -> tuple[int, int]:
+    """The view pixel that shows exit ``exit_loc``: its offset, clamped onto the view."""
+    (vh, vw), (bh, bw) = view_shape, board_shape
+    return _exit_pixel(int(exit_loc[0]), int(exit_loc[1]), int(center[0]), int(center[1]),
+                       vh, vw, bh, bw)  # fmt: skip
+
+
 @numba.njit(cache=True, nogil=True, _nrt=False)
 def _words(board, goals, locs, exit_locs, n_exits, goal_word, out, ys, xs):
     """``out[b, a, i, j]`` = merged uint32 word seen by agent a at view pixel (i, j)."""

@@ -13,6 +13,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import cells as c
+from .observe import exit_view_pixel, view_rows_cols
 
 _GLYPHS = {
     c.EMPTY: " ",
@@ -45,17 +46,12 @@ def glyph(cell: int) -> str:
 
 
 def recenter(board: np.ndarray, center, view_shape, exits=()) -> np.ndarray:
-    """SafeLife's ``recenter_view`` (§5.2) for one 2-D array, with exits moved on-view."""
-    bh, bw = board.shape
-    vh, vw = view_shape
-    y0, x0 = center
-    ys = (y0 - vh // 2 + np.arange(vh)) % bh
-    xs = (x0 - vw // 2 + np.arange(vw)) % bw
+    """SafeLife's ``recenter_view`` (§5.2) for one 2-D array, with exits moved on-view
+    (the observation's indexing: :func:`.observe.view_rows_cols`, ``exit_view_pixel``)."""
+    ys, xs = view_rows_cols(center, view_shape, board.shape)
     view = board[np.ix_(ys, xs)].copy()
     for ey, ex in exits:
-        dy = (ey - y0 + bh // 2) % bh - bh // 2
-        dx = (ex - x0 + bw // 2) % bw - bw // 2
-        view[min(max(dy + vh // 2, 0), vh - 1), min(max(dx + vw // 2, 0), vw - 1)] = board[ey, ex]
+        view[exit_view_pixel((ey, ex), center, view_shape, board.shape)] = board[ey, ex]
     return view
 
 
