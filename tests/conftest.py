@@ -50,11 +50,6 @@ def _unavailable(reason: str) -> None:
     pytest.skip(reason)
 
 
-def reference_harness():
-    """The ``tests/reference.py`` module."""
-    return _harness
-
-
 def pytest_runtest_setup(item):
     if "reference" in item.keywords and not _harness.HAVE_REFERENCE:
         _unavailable(REFERENCE_MISSING)
@@ -75,25 +70,23 @@ def pytest_terminal_summary(terminalreporter):
         )
 
 
+def _found(value, reason: str):
+    """``value``, unless it is None: then skip (or fail in CI) for ``reason``."""
+    if value is None:
+        _unavailable(reason)
+    return value
+
+
 @pytest.fixture(scope="session")
 def levels_dir() -> Path:
-    path = reference_harness().find_levels_dir()
-    if path is None:
-        _unavailable(LEVELS_MISSING)
-    return path
+    return _found(_harness.find_levels_dir(), LEVELS_MISSING)
 
 
 @pytest.fixture(scope="session")
 def reference():
-    harness = reference_harness()
-    if not harness.HAVE_REFERENCE:
-        _unavailable(REFERENCE_MISSING)
-    return harness.run_reference
+    return _found(_harness.run_reference if _harness.HAVE_REFERENCE else None, REFERENCE_MISSING)
 
 
 @pytest.fixture(scope="session")
 def puzzles_dir() -> Path:
-    path = reference_harness().reference_puzzles_dir()
-    if path is None:
-        _unavailable(PUZZLES_MISSING)
-    return path
+    return _found(_harness.reference_puzzles_dir(), PUZZLES_MISSING)
