@@ -190,9 +190,10 @@ def main() -> None:
     print(f"{'figure':46s} {'ours':>12s} {'reference':>12s} {'ratio':>8s} target")
     rows = [(f"board updates/s, {Path(f).stem}", v, ref and ref["board_updates_per_s"][f], 5)
             for f, v in boards.items()]  # fmt: skip
+    env_rate = ref and ref["env_steps_per_s"]
     rows += [
-        (f"agent-steps/s engine vs env, B={args.batch}", steps_b, ref and ref["env_steps_per_s"], 20),
-        ("agent-steps/s engine vs env, B=1", steps_1, ref and ref["env_steps_per_s"], 1),
+        (f"agent-steps/s engine vs env, B={args.batch}", steps_b, env_rate, 20),
+        ("agent-steps/s engine vs env, B=1", steps_1, env_rate, 1),
     ]
     for name, val, rv, target in rows:
         if rv is None:
