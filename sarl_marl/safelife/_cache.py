@@ -22,6 +22,7 @@ by the engine package, before any function is compiled.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import re
@@ -142,16 +143,22 @@ def numba_cache_root() -> Path:
     return cache_dir() / "numba"
 
 
+@functools.cache
+def _module_folder(py_file: Path) -> Path:
+    """``<module path>-<digest of its import closure>`` (once per module and process,
+    like the module's own import)."""
+    path = py_file.resolve()
+    rel = path.relative_to(PACKAGE_DIR).with_suffix("")
+    return rel.parent / f"{rel.name}-{source_digest(import_closure([path]))}"
+
+
 class EngineCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
     """numba cache locator for engine modules: a folder per module and import-closure digest."""
 
     def __init__(self, py_func, py_file, root: Path | None = None) -> None:
         self._py_file = py_file
         self._lineno = py_func.__code__.co_firstlineno
-        path = Path(py_file).resolve()
-        rel = path.relative_to(PACKAGE_DIR).with_suffix("")
-        folder = f"{rel.name}-{source_digest(import_closure([path]))}"
-        self._cache_path = str((root or numba_cache_root()) / rel.parent / folder)
+        self._cache_path = str((root or numba_cache_root()) / _module_folder(Path(py_file)))
 
     def get_cache_path(self) -> str:
         return self._cache_path
