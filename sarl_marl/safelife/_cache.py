@@ -35,6 +35,7 @@ from numba.core import config as numba_config
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 PACKAGE = __package__ or "sarl_marl.safelife"
+_DEPTH = PACKAGE.count(".") + 1  # components of the package name
 # ``from X import names`` (names may be a parenthesised list over several lines) or
 # ``import X``; a docstring line that looks like an import also counts, which can only
 # add files to a closure, never drop one.
@@ -95,7 +96,7 @@ def _imports(path: Path, root: Path) -> set[Path]:
             for item in plain.split(","):
                 mod = item.split()[0] if item.split() else ""
                 if mod == PACKAGE or mod.startswith(PACKAGE + "."):
-                    out |= _module_files(root, tuple(mod.split(".")[2:]), "")
+                    out |= _module_files(root, tuple(mod.split(".")[_DEPTH:]), "")
             continue
         if src.startswith("."):
             up = len(src) - len(src.lstrip(".")) - 1
@@ -103,7 +104,7 @@ def _imports(path: Path, root: Path) -> set[Path]:
                 continue  # above the package: not engine code
             parts = (*here[: len(here) - up], *[p for p in src.lstrip(".").split(".") if p])
         elif src == PACKAGE or src.startswith(PACKAGE + "."):
-            parts = tuple(src.split(".")[2:])
+            parts = tuple(src.split(".")[_DEPTH:])
         else:
             continue
         out |= _module_files(root, parts, names)
