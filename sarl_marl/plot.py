@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import atomic_write
+
 PAPER_TASKS = ("prune-still", "append-still", "prune-dynamic", "append-dynamic")
 COLUMNS = (("length", "episode length (lower is better)"),
            ("performance_ratio", "performance ratio (higher is better)"),
@@ -146,11 +148,9 @@ def plot_runs(run_dirs, out_path, current: bool = False) -> Path:
     top = 1 - 0.55 / fig.get_figheight()
     fig.tight_layout(rect=(0, 0.35 / fig.get_figheight(), 1, top))
     out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
+    with atomic_write(out_path) as fh:
+        fig.savefig(fh, format="png", dpi=100)
     plt.close(fig)
-    tmp.replace(out_path)
     return out_path
 
 

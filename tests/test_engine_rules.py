@@ -229,9 +229,9 @@ def test_prune_reward_exit_opening_and_exit_bonus():
     assert tuple(st.agent_locs[0, 0]) == (3, 4)
     ev = engine.step(st, [[2]])
     assert ev.reward.tolist() == [[1.0]]  # the +1 for exiting
-    assert ev.done.all() and ev.exited.all() and not st.active.any()
+    assert ev.over.all() and ev.exited.all() and not st.active.any()
     ev = engine.step(st, [[2]])  # stepping after done: zero reward, still done
-    assert ev.reward.tolist() == [[0.0]] and ev.done.all()
+    assert ev.reward.tolist() == [[0.0]] and ev.over.all()
 
 
 def test_time_limit():
@@ -239,9 +239,9 @@ def test_time_limit():
     st = engine.init_state([lv], [0])
     for _ in range(2):
         ev = engine.step(st, [[0]], time_limit=3)
-        assert not ev.done.any()
+        assert not ev.over.any()
     ev = engine.step(st, [[0]], time_limit=3)
-    assert ev.done.all() and ev.times_up.all() and not ev.exited.any()
+    assert ev.over.all() and ev.times_up.all() and not ev.exited.any()
 
 
 def test_observation_recentres_and_moves_exit_to_edge():
@@ -257,6 +257,21 @@ def test_observation_recentres_and_moves_exit_to_edge():
     )  # exit down-right, clipped to the corner (open: nothing required)
     planes = observe(st, view_shape=(3, 3), channels=(1, 8))
     assert planes[0, 0, :, :, 0].tolist() == [[0, 0, 0], [0, 1, 0], [0, 0, 0]]
+
+
+def test_rendered_views_recentre_like_observations(levels_dir):
+    """``render.recenter`` and the observation share one recentring rule (§5.2)."""
+    from sarl_marl.safelife.render import recenter
+
+    st = engine.init_state(load_levels(levels_dir / "navigation.npz")[:3], [0, 1, 2])
+    for t in range(30):
+        for view in ((25, 25), (7, 11), (40, 33)):
+            words = observe(st, view_shape=view, channels=None)
+            for b in range(3):
+                exits = st.exit_locs[b, : st.n_exits[b]]
+                drawn = recenter(st.board[b], st.agent_locs[b, 0], view, exits)
+                np.testing.assert_array_equal(drawn, words[b, 0] & 0xFFFF)
+        engine.step(st, np.full((3, 1), [2, 3, 1, 4, 6, 2][t % 6]))
 
 
 @pytest.mark.parametrize("nc", [3, 8, 9, 12, 15, 16, 17, 19, 24, 25])

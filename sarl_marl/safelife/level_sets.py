@@ -22,9 +22,11 @@ it stops after those N. Procedural levels are titled ``<config>-e<k>``.
 :func:`test_set` is a fixed set of 100 levels per task made by our generator from
 :data:`TEST_SET_SEED` on the spawn-key branch :data:`TEST_BRANCH`, disjoint from every
 training stream (whose level seeds have spawn keys ``(k,)``); it is generated on first
-use and cached atomically under :func:`cache_dir`. SafeLife's own v1.0 benchmark files
-ship with the package (:mod:`.benchmark_levels`; level spec ``"v1.0/<task>"``).
-:func:`make_fixed_set` saves N generated levels
+use and cached atomically under :func:`cache_dir`, keyed by the generator's source, the
+config and numpy's version (:func:`test_set_key`), so a change that alters the levels
+can never reuse old ones. SafeLife's own v1.0 benchmark files ship with the package
+(:mod:`.benchmark_levels`; level spec ``"v1.0/<task>"``). :func:`make_fixed_set` saves N
+generated levels
 as an archive that :func:`make_level_source` can read back.
 """
 
@@ -42,9 +44,11 @@ from typing import Any
 import numpy as np
 
 from . import benchmark_levels
+from ._cache import cache_dir, generator_digest
 from .level import Level, load_levels, save_levels
-from .procgen import GENERATOR_VERSION, GenStats, ProcgenConfig, generate, load_config
+from .procgen import GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
+from .serial import level_from, level_state, seedseq_from, seedseq_state
 
 log = logging.getLogger(__name__)
 
@@ -158,6 +162,26 @@ class LevelSource:
             self._cache.append((level.copy(), seed))
         return level, seed
 
+    def state_dict(self) -> dict:
+        """Where the source stands, as plain data: its root seed (with the children spawned
+        so far), the number of levels handed out and the levels kept for ``distinct_levels``.
+        Generation counters are not included."""
+        return {
+            "root": seedseq_state(self.root),
+            "count": int(self.count),
+            "cache": [(level_state(lv), seedseq_state(sq)) for lv, sq in self._cache],
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from :meth:`state_dict` output (a source over the same entries)."""
+        try:
+            root = seedseq_from(state["root"])
+            cache = [(level_from(lv), seedseq_from(sq)) for lv, sq in state["cache"]]
+            count = int(state["count"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"level source state: malformed ({err!r})") from err
+        self.root, self.count, self._cache = root, count, cache
+
     def take(self, n: int) -> list[tuple[Level, SeedSequence]]:
         """The next ``n`` pairs (fewer if a finite source ends)."""
         out = []
@@ -198,22 +222,20 @@ def make_fixed_set(spec: Any, n: int, seed: int, path: str | os.PathLike) -> Pat
 # --- fixed test sets -----------------------------------------------------------------
 
 
-def cache_dir() -> Path:
-    """``$SARL_MARL_CACHE``, else ``$XDG_CACHE_HOME/sarl_marl``, else ``~/.cache/sarl_marl``."""
-    env = os.environ.get("SARL_MARL_CACHE")
-    if env:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "sarl_marl"
-
-
 def _test_seeds(n: int) -> list[SeedSequence]:
     return [SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k)) for k in range(n)]
 
 
-def _config_digest(cfg: ProcgenConfig) -> str:
+def test_set_key(cfg: ProcgenConfig) -> str:
+    """The cache key of a config's generated levels: a SHA-256 prefix over the generator's
+    source (:func:`._cache.generator_digest`), the config's contents and numpy's version
+    (``Generator`` methods may change their streams between numpy versions)."""
     text = json.dumps(cfg.params, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    key = f"{generator_digest()}\n{text}\n{np.__version__}"
+    return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+test_set_key.__test__ = False  # not a pytest test when imported into a test module
 
 
 def test_set(
@@ -222,16 +244,13 @@ def test_set(
     """The fixed test set of a procedural config: ``n`` levels and their seeds.
 
     Level k has seed ``SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k))``. The
-    levels are cached (atomically) in ``cache`` / :func:`cache_dir`, keyed by the
-    config contents and :data:`GENERATOR_VERSION`; a damaged cache file is rebuilt.
+    levels are cached (atomically) in ``cache`` / :func:`cache_dir` ``/ "levels"``, keyed
+    by :func:`test_set_key`; a damaged cache file is rebuilt.
     """
     cfg = load_config(task)
     seeds = _test_seeds(n)
     folder = Path(cache) if cache is not None else cache_dir() / "levels"
-    path = (
-        folder
-        / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-g{GENERATOR_VERSION}-{_config_digest(cfg)}.npz"
-    )
+    path = folder / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-{test_set_key(cfg)}.npz"
     levels = None
     if path.is_file():
         try:

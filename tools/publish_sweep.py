@@ -1,0 +1,98 @@
+"""Publish a sweep's finished trials as small files (for results/ in the repository).
+
+    python tools/publish_sweep.py SWEEP_DIR RESULTS_DIR [--pareto-task prune-dynamic]
+
+For every trial folder under ``SWEEP_DIR/runs`` that holds ``result.json`` (finished),
+copies ``config.json``, ``evaluations.csv``, ``test_levels.json``, ``run.json`` and
+``result.json`` to ``RESULTS_DIR/runs/<trial>/`` (never checkpoints). Then writes, from
+the finished trials only:
+
+* ``results.csv`` / ``results.md`` — champion and final metrics, mean ± s.e. over seeds,
+  one row per (task, method, β, λ) (:mod:`sarl_marl.pareto`);
+* ``figure.png`` — the paper's task × metric grid of champion curves
+  (:func:`sarl_marl.plot.plot_runs`);
+* ``pareto-<task>.png`` — performance ratio against episodic side effect over β and λ;
+* ``status.json`` — finished and unfinished trials, and the CPU time of the finished ones
+  (the sum of their training processes' wall time, from ``train.csv``).
+
+Rerun it whenever trials finish; it rewrites everything it owns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from sarl_marl import pareto  # noqa: E402
+from sarl_marl.plot import plot_runs  # noqa: E402
+from sarl_marl.trainers.logging import write_text_atomic  # noqa: E402
+
+SMALL_FILES = ("config.json", "evaluations.csv", "test_levels.json", "run.json", "result.json")
+
+
+def wall_seconds(run: Path) -> float:
+    """Wall time of a run's training processes: the last ``time/wall`` of each segment
+    of ``train.csv`` (a resume starts a new segment at 0)."""
+    path = run / "train.csv"
+    if not path.is_file():
+        return 0.0
+    total, last = 0.0, 0.0
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            value = row.get("time/wall") or ""
+            if not value:
+                continue
+            wall = float(value)
+            if wall < last:  # a new process
+                total += last
+            last = wall
+    return total + last
+
+
+def publish(sweep_dir: Path, results: Path) -> dict:
+    runs = sorted(p for p in (sweep_dir / "runs").glob("*") if p.is_dir())
+    finished = [r for r in runs if (r / "result.json").is_file()]
+    out_runs = results / "runs"
+    out_runs.mkdir(parents=True, exist_ok=True)
+    for run in finished:
+        dest = out_runs / run.name
+        dest.mkdir(exist_ok=True)
+        for name in SMALL_FILES:
+            if (run / name).is_file():
+                shutil.copyfile(run / name, dest / name)
+    status = {
+        "finished": [r.name for r in finished],
+        "unfinished": [r.name for r in runs if r not in finished],
+        "cpu_seconds_finished": round(sum(wall_seconds(r) for r in finished), 1),
+    }
+    if finished:
+        rows = pareto.aggregate([pareto.load_run(r) for r in finished])
+        pareto.write_table(rows, results)
+        pareto.plot_pareto(rows, results)
+        plot_runs(finished, results / "figure.png")
+    write_text_atomic(results / "status.json", json.dumps(status, indent=1) + "\n")
+    return status
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("sweep_dir", type=Path)
+    ap.add_argument("results_dir", type=Path)
+    args = ap.parse_args()
+    if not (args.sweep_dir / "runs").is_dir():
+        print(f"error: no runs/ folder in {args.sweep_dir}", file=sys.stderr)
+        return 2
+    status = publish(args.sweep_dir, args.results_dir)
+    print(f"{len(status['finished'])} finished, {len(status['unfinished'])} unfinished; "
+          f"CPU time of the finished: {status['cpu_seconds_finished'] / 3600:.1f} h")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
