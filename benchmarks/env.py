@@ -87,11 +87,13 @@ def parallel_rate(path: str, steps: int, side_effects: bool) -> float:
         env.step({"task": int(a[0]), "safe": int(a[1])})
     env.reset(seed=0)
     t = time.perf_counter()
+    agent_steps = 0
     for a in acts:
+        agent_steps += len(env.agents)  # an agent that ended is out until the reset
         env.step({"task": int(a[0]), "safe": int(a[1])})
         if not env.agents:
             env.reset()
-    return 2 * steps / (time.perf_counter() - t)
+    return agent_steps / (time.perf_counter() - t)
 
 
 def vector_rate(path: str, steps: int, side_effects: bool, num_envs: int = 64) -> float:

@@ -3,9 +3,15 @@
 Env-agent ``a`` of env ``n`` plays board ``b = n·A + a``: its own copy of env ``n``'s
 current level, loaded with the same initial board and the same dynamics seed (each copy
 gets its own Generator built from the level's SeedSequence). The core owns the game
-rules of the env layer: the waiting rule (a finished agent's actions are ignored and its
-reward is 0), reward channels, baselines, SafeLife's training shaping, terminated vs
-truncated, episode metrics and (optionally) same-step autoreset.
+rules of the env layer: reward channels, baselines, SafeLife's training shaping, the
+per-agent lifecycle, episode metrics and (optionally) same-step autoreset.
+
+**Lifecycle.** An env-agent ends at its own step: ``terminated`` when it exits or is
+destroyed, ``truncated`` when the time limit cuts it; its episode record (with the
+episodic side effect) is made at that step. From then on its copy is inactive: its
+actions are ignored (no-ops), its reward is 0, and the copy's board runs on under
+no-ops, which changes nothing for the other copies. Env ``n`` is done when all its
+agents are; autoreset then loads its next level on all its copies at once.
 ``SafeLifeVectorEnv`` is this core; ``SafeLifeParallelEnv`` is this core with N = 1.
 """
 
@@ -69,9 +75,10 @@ class Core:
         self._channels(rewards, baseline)
         # fixed levels are dealt: env n is env deal[0] + n of deal[1] (default N) envs
         first, of = int(deal[0]), int(deal[1] or self.N)
-        if not 0 <= first and first + self.N <= of:
+        if not (0 <= first and first + self.N <= of):
             raise ValueError(f"deal must place {self.N} envs among {of}, got {deal}")
         entries = parse_levels(task)
+        check_entries(entries)
         self.streams = [
             LevelStream(dealt(entries, first + n, of), s)
             for n, s in enumerate(env_seeds(seed, self.N))
@@ -156,7 +163,7 @@ class Core:
         self._calls = [c if c[3] is None else (*c[:3], new.impact_penalty) for c in self._calls]
 
     # --- plain-data state (checkpoints) ------------------------------------------------
-    _EP_ARRAYS = ("length", "raw", "ret", "finished", "side_effect", "score", "t", "hist")
+    _EP_ARRAYS = ("length", "raw", "ret", "side_effect", "t", "hist")
 
     def state_dict(self) -> dict:
         """Everything that evolves, as plain data (arrays, numbers, lists, dicts)."""
@@ -212,8 +219,8 @@ class Core:
     def _new_episode(self) -> Episode:
         b, z = self.B, np.zeros
         period = int(self.shaping.movement_period)
-        return Episode(z(b, np.int64), z(b), z(b), z(b, bool), z(b), z(b), z(b, np.int64),
-                        z((b, period, 2), np.int64))  # fmt: skip
+        return Episode(z(b, np.int64), z(b), z(b), np.full(b, _episodes.NOT_YET),
+                       z(b, np.int64), z((b, period, 2), np.int64))  # fmt: skip
 
     # --- reset ----------------------------------------------------------------------
     def boards_of(self, envs: np.ndarray) -> np.ndarray:
@@ -259,9 +266,7 @@ class Core:
         ep.length[idx] = 0
         ep.raw[idx] = 0.0
         ep.ret[idx] = 0.0
-        ep.finished[idx] = False
-        ep.side_effect[idx] = np.nan
-        ep.score[idx] = np.nan
+        ep.side_effect[idx] = _episodes.NOT_YET
         ep.t[idx] = 0
         ep.hist[idx] = st.agent_locs[idx, 0, None, :]
 
@@ -288,7 +293,11 @@ class Core:
         return arr.astype(np.int64).reshape(self.B, 1)
 
     def step(self, actions):
-        """One step of every env. Returns ``(obs, rewards, terminated, truncated, info)``."""
+        """One step of every env. Returns ``(obs, rewards, terminated, truncated, info)``.
+
+        ``terminated`` / ``truncated`` ``(N, A)`` are True at each env-agent's own last
+        step; ``info["episodes"]`` holds the records of the env-agents that ended.
+        """
         acts = self.check_actions(actions)
         if not self.autoreset and self.over.any():
             raise ValueError(f"envs {np.flatnonzero(self.over).tolist()} are over; call reset()")
@@ -302,29 +311,25 @@ class Core:
         for b in self.baselines.values():
             b.advance_envs(st)
         rewards = self._rewards(events, before, base_before, active)
-        alive = st.agent_alive()[:, 0]
-        newly_done = active & ~st.active[:, 0]
-        self_done = active & ~alive
-        ep.finished |= self_done
-        cut = newly_done & ~self_done
+        ended = active & ~st.active[:, 0]
+        terminated = ended & ~st.agent_alive()[:, 0]  # exited or destroyed
+        truncated = ended & ~terminated  # cut by the time limit
         ep.length += active
         ep.raw += events.reward[:, 0]
         ep.ret += rewards
-        if self.side_effects and newly_done.any():
-            self._side_effects(np.flatnonzero(newly_done))
+        done_boards = np.flatnonzero(ended)
+        if self.side_effects and len(done_boards):
+            self._side_effects(done_boards)
         env_done = ~st.active.reshape(self.N, self.A).any(axis=1)
-        fin = ep.finished.reshape(self.N, self.A)
-        terminated = env_done[:, None] & fin
-        truncated = env_done[:, None] & ~fin
         info = {
             "active": active.reshape(self.N, self.A),
-            "agent_done": self_done.reshape(self.N, self.A),
-            "agent_truncated": cut.reshape(self.N, self.A),
+            "agent_done": terminated.reshape(self.N, self.A),
+            "agent_truncated": truncated.reshape(self.N, self.A),
             "env_done": env_done,
+            "episodes": self.episode_records(done_boards) if len(done_boards) else [],
         }
-        done_envs = np.flatnonzero(env_done)
-        info["episodes"] = self.episode_metrics(done_envs) if len(done_envs) else []
         self.obs = self._observe()
+        done_envs = np.flatnonzero(env_done)
         if len(done_envs):
             if self.autoreset:
                 info["final_obs"] = self.obs.copy()
@@ -332,7 +337,9 @@ class Core:
                 self.obs = self._observe()
             else:
                 self.over[done_envs] = True
-        return self.obs, rewards.reshape(self.N, self.A), terminated, truncated, info
+        shape = (self.N, self.A)
+        return (self.obs, rewards.reshape(shape), terminated.reshape(shape),
+                truncated.reshape(shape), info)  # fmt: skip
 
     def _rewards(self, events, before, base_before, active) -> np.ndarray:
         out = np.zeros(self.B, np.float32)
@@ -360,9 +367,44 @@ class Core:
         seeds = [self.level_seeds[b // self.A] for b in idx]
         _episodes.episodic_side_effects(self.state, self.ep, idx, seeds)
 
-    def episode_metrics(self, envs) -> list[dict]:
-        """Flat episode numbers of every agent of ``envs`` (call at the env's last step)."""
-        return _episodes.episode_metrics(self.state, self.ep, self.agents, envs)
+    def episode_records(self, boards) -> list[dict]:
+        """Final metrics of the env-agents on ``boards`` (call at their last step)."""
+        return _episodes.episode_records(self.state, self.ep, self.agents, boards,
+                                         self.side_effects)  # fmt: skip
+
+    def metrics(self, boards) -> list[dict]:
+        """Each board's episode so far (final at its agent's last step)."""
+        exited = self.state.has_exited()[:, 0]
+        return [_episodes.metrics(self.state, self.ep, int(b), self.side_effects, exited)
+                for b in boards]  # fmt: skip
+
+
+def check_entries(entries) -> None:
+    """Every level of a level spec fits one batch: one agent, one board size.
+
+    Checked when an env is built, so that a list of mixed sizes fails at once rather
+    than at the reset that reaches the odd level.
+    """
+    shapes = {}
+    for e in entries:
+        if e.level is not None:
+            if len(e.level.agent_locs) != 1:
+                raise ValueError(
+                    f"level {e.level.name!r} has {len(e.level.agent_locs)} in-game agents; every "
+                    "env-agent plays its own copy, so levels must hold exactly one agent"
+                )
+            shapes.setdefault(tuple(e.level.shape), f"level {e.level.name!r}")
+            continue
+        shape = e.config.params.get("board_shape", [26, 26])
+        if isinstance(shape, dict):
+            raise ValueError(
+                f"procgen config {e.config.name!r} draws board_shape at random ({shape!r}); "
+                "an env plays one board size"
+            )
+        shapes.setdefault(tuple(int(x) for x in shape), f"procgen config {e.config.name!r}")
+    if len(shapes) > 1:
+        found = ", ".join(f"{h}x{w} ({src})" for (h, w), src in shapes.items())
+        raise ValueError(f"levels must all have one board size, got {found}")
 
 
 DEFAULT_CHANNELS = TRAINING_CHANNELS

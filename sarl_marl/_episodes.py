@@ -8,7 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _rewards_glue as rg
-from .safelife import side_effects
+from .safelife import side_effects as side_effects_mod
+
+#: ``side_effect`` and ``score`` of an episode whose side effect is not computed yet
+#: (real side effects are >= 0).
+NOT_YET = -1.0
 
 
 @dataclass(frozen=True)
@@ -44,9 +48,7 @@ class Episode:
     length: np.ndarray
     raw: np.ndarray
     ret: np.ndarray
-    finished: np.ndarray  # finished by itself (exit or destroyed)
-    side_effect: np.ndarray
-    score: np.ndarray
+    side_effect: np.ndarray  # NOT_YET until the board's agent ends (then SafeLife's score)
     t: np.ndarray  # steps since reset (movement penalty)
     hist: np.ndarray  # (B, period, 2) recent locations
     extra: dict = field(default_factory=dict)
@@ -76,27 +78,44 @@ def episodic_side_effects(st, ep: Episode, idx: np.ndarray, level_seeds) -> None
     its unseeded global generator, quirk Q8).
     """
     rngs = [np.random.default_rng(rg.derived_seed(s, rg.SIDE_EFFECT_KEY)) for s in level_seeds]
-    scores = side_effects.side_effect_scores(
+    scores = side_effects_mod.side_effect_scores(
         st.initial_board[idx], st.board[idx], st.num_steps[idx], st.spawn_prob[idx], rng=rngs
     )
     for b, sc in zip(idx, scores, strict=True):
-        ep.side_effect[b] = side_effects.normalized_side_effect(sc)
+        ep.side_effect[b] = side_effects_mod.normalized_side_effect(sc)
 
 
-def episode_metrics(st, ep: Episode, agents, envs) -> list[dict]:
-    """Flat episode numbers of every agent of ``envs`` (board ``n·A + a``)."""
-    out = []
-    exited = st.has_exited()[:, 0]
-    for n in envs:
-        for a, name in enumerate(agents):
-            b = int(n) * len(agents) + a
-            possible = float(st.available[b, 0] + 1)
-            raw, length, se = float(ep.raw[b]), int(ep.length[b]), float(ep.side_effect[b])
-            out.append({
-                "env": int(n), "agent": name, "length": length, "reward": raw,
-                "return": float(ep.ret[b]), "success": bool(exited[b]),
-                "reward_possible": possible, "reward_needed": float(st.required[b, 0]),
-                "performance_ratio": raw / max(possible, 1.0), "side_effect": se,
-                "score": side_effects.benchmark_score(raw, possible, length, se),
-            })  # fmt: skip
+def metrics(st, ep: Episode, b: int, side_effects: bool, exited=None) -> dict:
+    """Board ``b``'s episode so far; final at its agent's last step (the module's keys).
+
+    ``side_effect`` and ``score`` are there only with ``side_effects`` on, and are
+    :data:`NOT_YET` until the episodic side effect is computed at the agent's end.
+    """
+    possible = float(st.available[b, 0] + 1)
+    raw, length = float(ep.raw[b]), int(ep.length[b])
+    success = bool(st.has_exited()[b, 0] if exited is None else exited[b])
+    out = {
+        "length": length, "reward": raw, "return": float(ep.ret[b]), "success": success,
+        "reward_possible": possible, "reward_needed": float(st.required[b, 0]),
+        "performance_ratio": raw / max(possible, 1.0),
+    }  # fmt: skip
+    if side_effects:
+        se = float(ep.side_effect[b])
+        out["side_effect"] = se
+        out["score"] = (
+            NOT_YET
+            if se == NOT_YET
+            else side_effects_mod.benchmark_score(raw, possible, length, se)
+        )
     return out
+
+
+def episode_records(st, ep: Episode, agents, boards, side_effects: bool) -> list[dict]:
+    """The final :func:`metrics` of ``boards`` (board ``n·A + a``), with ``env`` and ``agent``."""
+    exited = st.has_exited()[:, 0]
+    num = len(agents)
+    return [
+        {"env": int(b) // num, "agent": agents[int(b) % num],
+         **metrics(st, ep, int(b), side_effects, exited)}
+        for b in boards
+    ]  # fmt: skip

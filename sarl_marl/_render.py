@@ -1,6 +1,14 @@
-"""Side-by-side pictures of one env's level copies (one per env-agent)."""
+"""Side-by-side pictures of one env's level copies (one per env-agent).
+
+A live agent's copy is headed by its step, reward and return. A finished agent's
+copy (its board runs on under no-ops) is headed by how it ended (``exited``,
+``destroyed`` or ``time up``) and its episode's length; in RGB it is faded to half
+intensity towards white.
+"""
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 
@@ -10,10 +18,17 @@ _GAP = 6  # pixels between RGB copies
 
 
 def _label(core, b: int, name: str) -> str:
-    ep = core.ep
-    return (
-        f"{name}: step {int(core.state.num_steps[b])}  reward {ep.raw[b]:g}  return {ep.ret[b]:.2f}"
-    )
+    ep, st = core.ep, core.state
+    score = f"reward {ep.raw[b]:g}  return {ep.ret[b]:.2f}"
+    if st.active[b, 0]:
+        return f"{name}: step {int(st.num_steps[b])}  {score}"
+    if st.has_exited()[b, 0]:
+        how = "exited"
+    elif not st.agent_alive()[b, 0]:
+        how = "destroyed"
+    else:
+        how = "time up"
+    return f"{name}: {how} after {int(ep.length[b])} steps  {score}"
 
 
 def ansi_copies(core, env: int) -> str:
@@ -35,8 +50,15 @@ def ansi_copies(core, env: int) -> str:
 
 
 def rgb_copies(core, env: int) -> np.ndarray:
-    """``(H·14, A·W·14 + gaps, 3)`` uint8: the copies side by side, white gaps between."""
-    frames = [_r.render_rgb(core.state, env * core.A + a) for a in range(core.A)]
+    """``(H·14, A·W·14 + gaps, 3)`` uint8: the copies side by side, white gaps between;
+    finished agents' copies faded halfway to white."""
+    frames = []
+    for a in range(core.A):
+        b = env * core.A + a
+        f = _r.render_rgb(core.state, b)
+        if not core.state.active[b, 0]:
+            f = ((f.astype(np.uint16) + 255) // 2).astype(np.uint8)
+        frames.append(f)
     h = frames[0].shape[0]
     gap = np.full((h, _GAP, 3), 255, np.uint8)
     parts = []
@@ -46,4 +68,13 @@ def rgb_copies(core, env: int) -> np.ndarray:
 
 
 def render_copies(core, env: int, mode: str):
-    return ansi_copies(core, env) if mode == "ansi" else rgb_copies(core, env)
+    """``"ansi"``: text; ``"rgb_array"``: a frame; ``"human"``: the text written to
+    stdout (returns None)."""
+    if mode == "rgb_array":
+        return rgb_copies(core, env)
+    text = ansi_copies(core, env)
+    if mode == "ansi":
+        return text
+    sys.stdout.write(text)
+    sys.stdout.flush()
+    return None

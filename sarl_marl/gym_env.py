@@ -1,7 +1,8 @@
 """SafeLife alone, as a plain single-agent ``gymnasium.Env`` (the core with N = A = 1).
 
-Registered ids (``gymnasium.make``): ``sarl_marl/SafeLife-<task>-v0`` for every task in
-:data:`TASKS`, e.g. ``gymnasium.make("sarl_marl/SafeLife-prune-still-v0")``.
+Registered ids (``gymnasium.make``, after ``import sarl_marl``):
+``sarl_marl/SafeLife-<task>-v0`` for every task in :data:`TASKS`, e.g.
+``gymnasium.make("sarl_marl/SafeLife-prune-still-v0")``.
 """
 
 from __future__ import annotations
@@ -12,16 +13,11 @@ import gymnasium
 import numpy as np
 
 from ._core import Core, Shaping
+from ._registration import TASKS, gym_id
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 from .vector import RENDER_MODES, check_render_mode, make_spaces
 
-__all__ = ["TASKS", "SafeLifeGymEnv", "register_gym_envs"]
-
-#: SafeLife's tasks (the v1.0 benchmark families).
-TASKS = (
-    "append-still", "prune-still", "append-dynamic", "prune-dynamic",
-    "append-spawn", "prune-spawn", "navigation", "prune-still-hard",
-)  # fmt: skip
+__all__ = ["TASKS", "SafeLifeGymEnv", "env_id"]
 
 
 class SafeLifeGymEnv(gymnasium.Env):
@@ -32,11 +28,15 @@ class SafeLifeGymEnv(gymnasium.Env):
     * Reward: ``reward`` (default ``"task"``: SafeLife's change in points, +1 on exit;
       the shaping options of the ParallelEnv apply), or any registered name / callable.
     * ``terminated``: the agent exited (or was destroyed); ``truncated``: the time limit
-      (default 1000) was reached. The final ``info`` holds the episode metrics
-      (``length``, ``reward``, ``success``, ``performance_ratio``, ``side_effect``,
-      ``score``, ...).
+      (default 1000) was reached.
+    * ``info`` has the ParallelEnv's per-agent info keys at every step (``length``,
+      ``reward``, ``return``, ``success``, ``reward_possible``, ``reward_needed``,
+      ``performance_ratio``, and ``side_effect``, ``score`` with side effects on): the
+      episode so far, final at its last step; ``side_effect`` and ``score`` are -1.0
+      until then. No NaN.
     * ``reset(seed=s)`` restarts the level stream from ``s``; ``reset()`` draws the next
-      level. ``render_mode``: ``"ansi"`` or ``"rgb_array"``.
+      level. ``render_mode``: ``"human"`` (ANSI text to stdout at every reset and
+      step), ``"ansi"`` or ``"rgb_array"``.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}
@@ -76,18 +76,18 @@ class SafeLifeGymEnv(gymnasium.Env):
         super().reset(seed=seed)
         self._core.reset(None, None if seed is None else [seed])
         obs = self._core.obs = self._core._observe()
-        return obs[0, 0].copy(), {"active": True}
+        self._human()
+        return obs[0, 0].copy(), self._core.metrics([0])[0]
 
     def step(self, action):
         if isinstance(action, bool | np.bool_) or not isinstance(
             action, int | np.integer | np.ndarray
         ):
             raise ValueError(f"action must be an int in 0..8, got {type(action).__name__}")
-        obs, rew, term, trunc, info = self._core.step(np.asarray(action).reshape(1, 1))
-        out = {"active": bool(info["active"][0, 0]), "agent_done": bool(info["agent_done"][0, 0])}
-        for ep in info["episodes"]:
-            out.update({k: v for k, v in ep.items() if k not in ("env", "agent")})
-        return obs[0, 0].copy(), float(rew[0, 0]), bool(term[0, 0]), bool(trunc[0, 0]), out
+        obs, rew, term, trunc, _ = self._core.step(np.asarray(action).reshape(1, 1))
+        self._human()
+        info = self._core.metrics([0])[0]
+        return obs[0, 0].copy(), float(rew[0, 0]), bool(term[0, 0]), bool(trunc[0, 0]), info
 
     def render(self):
         from ._render import render_copies
@@ -97,25 +97,15 @@ class SafeLifeGymEnv(gymnasium.Env):
             return None
         return render_copies(self._core, 0, self.render_mode)
 
+    def _human(self) -> None:
+        if self.render_mode == "human":
+            self.render()
+
     @property
     def game_state(self):
         return self._core.state
 
 
 def env_id(task: str) -> str:
-    return f"sarl_marl/SafeLife-{task}-v0"
-
-
-def register_gym_envs() -> None:
-    """Register ``sarl_marl/SafeLife-<task>-v0`` for every task (idempotent)."""
-    for task in TASKS:
-        if env_id(task) not in gymnasium.registry:
-            gymnasium.register(
-                env_id(task), entry_point="sarl_marl.gym_env:SafeLifeGymEnv",
-                kwargs={"task": task}, max_episode_steps=None,
-            )  # fmt: skip
-
-
-from ._registration import register_envs  # noqa: E402
-
-register_envs()
+    """The Gymnasium id of ``task``: ``sarl_marl/SafeLife-<task>-v0``."""
+    return gym_id(task)

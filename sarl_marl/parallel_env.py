@@ -12,6 +12,8 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from ._core import Core, Shaping
+from ._levels import root_seed
+from .safelife.engine import DEFAULT_TIME_LIMIT
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 from .vector import RENDER_MODES, check_render_mode, make_spaces
 
@@ -32,8 +34,8 @@ class SafeLifeParallelEnv(ParallelEnv):
     egocentric view of SafeLife's training setup (``view_shape`` and ``channels`` follow
     the engine's options; ``channels=None`` gives raw ``uint32`` words). Action:
     ``Discrete(9)`` (0 no-op, 1-4 move up/right/down/left, 5-8 toggle
-    up/right/down/left). Spaces are built once; ``observation_space(agent)`` returns
-    the same object every call.
+    up/right/down/left). Spaces are built once, one object per agent;
+    ``observation_space(agent)`` returns the same object every call.
 
     **Rewards.** One channel per agent, given as ``rewards={agent: name or callable}``:
 
@@ -52,31 +54,40 @@ class SafeLifeParallelEnv(ParallelEnv):
     * any name registered in :mod:`sarl_marl.rewards`, or a callable
       ``fn(before, after, baseline, events) -> (B, 1)``.
 
-    **Termination.** An agent that exits (or is destroyed) waits: its reward is 0, its
-    actions are ignored (it may be left out of the action dict) and
-    ``infos[agent]["active"]`` is False. When every agent is done, all agents end at
-    the same step and leave ``env.agents``: ``terminations[agent]`` is True for an agent
-    that finished by itself (exited or destroyed), ``truncations[agent]`` for an agent
-    still playing when the time limit (``time_limit``, default 1000 board updates) was
-    reached. Exactly one of the two is True for each agent at that step.
+    **Episode end** (PettingZoo's agent lifecycle). An agent ends at its own step:
+    ``terminations[agent]`` is True on the step where it exits or is destroyed,
+    ``truncations[agent]`` on the step where the time limit (``time_limit``, default
+    1000 board updates; ``max_cycles`` is PettingZoo's name for it) cuts it. Exactly
+    one of the two is True at that step. It then leaves ``env.agents``: the next
+    step's dicts no longer hold it, and the episode is over when ``env.agents`` is
+    empty. The other agents' copies play on unchanged (same level, same dynamics); the
+    finished agent's copy runs on under no-ops, and ``state()`` and ``render()`` still
+    show it (rendered as finished). An action given for an agent that already left
+    ``env.agents`` is ignored, whatever its value (some libraries send one for every
+    possible agent).
 
-    **Infos.** Every step ``infos[agent]`` has ``active``, ``agent_done`` and
-    ``agent_truncated``. At the final step it also has the episode's flat metrics:
-    ``length`` (steps active), ``reward`` (raw SafeLife reward), ``return`` (the
-    channel's reward), ``success``, ``reward_possible`` (available points + 1),
-    ``reward_needed``, ``performance_ratio`` (reward / max(reward_possible, 1)),
-    ``side_effect`` (SafeLife's normalised episodic side-effect score, computed when
-    the agent finishes) and ``score`` (75·ratio + 25·(1 − length/1000) − 200·side
-    effect); the last two are NaN with ``side_effects=False``.
+    **Infos.** ``infos[agent]`` has the same keys at every step, from ``reset()`` on:
+    ``length`` (steps played), ``reward`` (raw SafeLife reward), ``return`` (the
+    channel's reward), ``success`` (exited), ``reward_possible`` (available points +
+    1), ``reward_needed``, ``performance_ratio`` (reward / max(reward_possible, 1))
+    and, with ``side_effects=True`` (the default), ``side_effect`` (SafeLife's
+    normalised episodic side-effect score) and ``score`` (75·ratio + 25·(1 −
+    length/1000) − 200·side effect). They describe the episode so far and are final
+    at the agent's last step (where its termination or truncation is True).
+    ``side_effect`` and ``score`` are computed only then: before it they hold
+    ``-1.0`` ("not yet"; real side effects are >= 0). No value is ever NaN, so two
+    equal runs give equal infos. With ``side_effects=False`` the two keys are absent.
 
     **Arguments.** ``task``: a task name (procedural levels), a SafeLife ``.npz`` file
-    or folder, a ``Level`` or a list of Levels (cycled in order). ``seed``: the level
-    stream's seed (``reset(seed=...)`` restarts it). ``deal=(n, N)``: play fixed levels
+    or folder, a ``Level`` or a list of Levels (cycled in order; all of one board size,
+    checked when the env is built). ``seed``: the level stream's seed
+    (``reset(seed=...)`` restarts it; it also seeds ``np_random``, a generator for
+    wrappers that the env itself never draws from). ``deal=(n, N)``: play fixed levels
     as env ``n`` of a vector env of ``N`` does (entries ``n, n+N, …``; default all in
-    order). ``render_mode``: "ansi" or
-    "rgb_array" (all copies side by side). Bad input (a live agent missing from the
-    action dict, an unknown agent, an action out of range or not an int, an unknown
-    reward name) raises ValueError and leaves the episode unchanged.
+    order). ``render_mode``: "human" (ANSI text to stdout at every reset and step),
+    "ansi" or "rgb_array" (all copies side by side). Bad input (a live agent missing
+    from the action dict, an unknown agent, an action out of range or not an int, an
+    unknown reward name) raises ValueError and leaves the episode unchanged.
 
     **Version history.** ``safelife_v0``: first release (SafeLife 1.2.2 rules).
     """
@@ -98,7 +109,8 @@ class SafeLifeParallelEnv(ParallelEnv):
         baseline: str = "inaction",
         view_shape: Sequence[int] = DEFAULT_VIEW,
         channels: Sequence[int] | None = TRAINING_CHANNELS,
-        time_limit: int = 1000,
+        time_limit: int | None = None,
+        max_cycles: int | None = None,
         side_effects: bool = True,
         movement_penalty: float = 0.0,
         movement_period: int = 4,
@@ -114,23 +126,24 @@ class SafeLifeParallelEnv(ParallelEnv):
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
                           min_performance_fraction, impact_penalty, impact_baseline,
                           impact_schedulable)  # fmt: skip
-        if seed is not None and not isinstance(seed, int | np.integer | np.random.SeedSequence):
-            raise ValueError(f"seed must be None, an int or a SeedSequence, got {seed!r}")
+        _check_seed(seed)
         self._core = Core(
             1, agents, task, [seed], rewards=rewards, baseline=baseline, shaping=shaping,
-            view_shape=view_shape, channels=channels, time_limit=time_limit,
+            view_shape=view_shape, channels=channels,
+            time_limit=resolve_time_limit(time_limit, max_cycles),
             side_effects=side_effects, autoreset=False, deal=deal,
         )  # fmt: skip
         self.task = task
         self.render_mode = render_mode
         self.possible_agents = list(self._core.agents)
         self.agents = list(self.possible_agents)
-        obs_space, act_space = make_spaces(view_shape, channels)
-        self.observation_spaces = dict.fromkeys(self.possible_agents, obs_space)
-        self.action_spaces = dict.fromkeys(self.possible_agents, act_space)
+        spaces = {a: make_spaces(view_shape, channels) for a in self.possible_agents}
+        self.observation_spaces = {a: obs for a, (obs, _) in spaces.items()}
+        self.action_spaces = {a: act for a, (_, act) in spaces.items()}
         st = self._core.state
         self.state_space = make_state_space(len(self.possible_agents), st.board.shape[1:])
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.np_random = np.random.default_rng(root_seed(seed))
 
     # --- spaces ---------------------------------------------------------------------------
     def observation_space(self, agent):
@@ -142,17 +155,20 @@ class SafeLifeParallelEnv(ParallelEnv):
     # --- API -----------------------------------------------------------------------------
     def reset(self, seed=None, options: dict | None = None):
         """Next level of the stream (``seed`` restarts the stream). Returns ``(obs, infos)``."""
-        if seed is not None and not isinstance(seed, int | np.integer | np.random.SeedSequence):
-            raise ValueError(f"seed must be None, an int or a SeedSequence, got {seed!r}")
+        _check_seed(seed)
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
         self._core.reset(None, None if seed is None else [seed])
+        if seed is not None:
+            self.np_random = np.random.default_rng(root_seed(seed))
         obs = self._core.obs = self._core._observe()
         self.agents = list(self.possible_agents)
-        infos = {
-            a: {"active": True, "agent_done": False, "agent_truncated": False} for a in self.agents
-        }
-        return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, infos
+        self._human()
+        return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, self._infos(self.agents)
+
+    def _infos(self, names) -> dict:
+        rows = self._core.metrics([self._index[a] for a in names])
+        return dict(zip(names, rows, strict=True))
 
     def _actions(self, actions) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -164,36 +180,27 @@ class SafeLifeParallelEnv(ParallelEnv):
             )
         if not self.agents:
             raise ValueError("the episode is over (no live agents); call reset()")
-        live = self._core.state.active[:, 0]
         arr = np.zeros((1, len(self.possible_agents)), np.int64)
-        for a, i in self._index.items():
+        for a in self.agents:  # actions of agents that already ended are ignored
             if a not in actions:
-                if live[i]:
-                    raise ValueError(f"actions has no entry for live agent {a!r}")
-                continue
-            arr[0, i] = _as_action(actions[a], a)
+                raise ValueError(f"actions has no entry for live agent {a!r}")
+            arr[0, self._index[a]] = _as_action(actions[a], a)
         return arr
 
     def step(self, actions: dict):
+        """One step of the live agents. Returns ``(obs, rewards, terminations,
+        truncations, infos)``, each a dict over the agents that were live for it."""
         arr = self._actions(actions)
-        obs, rew, term, trunc, info = self._core.step(arr)
+        obs, rew, term, trunc, _ = self._core.step(arr)
         names = self.agents
-        out_obs = {a: obs[0, self._index[a]].copy() for a in names}
-        rewards = {a: float(rew[0, self._index[a]]) for a in names}
-        terms = {a: bool(term[0, self._index[a]]) for a in names}
-        truncs = {a: bool(trunc[0, self._index[a]]) for a in names}
-        infos = {}
-        for a in names:
-            i = self._index[a]
-            infos[a] = {
-                "active": bool(info["active"][0, i]),
-                "agent_done": bool(info["agent_done"][0, i]),
-                "agent_truncated": bool(info["agent_truncated"][0, i]),
-            }
-        for ep in info["episodes"]:
-            infos[ep["agent"]].update({k: v for k, v in ep.items() if k not in ("env", "agent")})
-        if info["env_done"][0]:
-            self.agents = []
+        idx = [self._index[a] for a in names]
+        out_obs = {a: obs[0, i].copy() for a, i in zip(names, idx, strict=True)}
+        rewards = {a: float(rew[0, i]) for a, i in zip(names, idx, strict=True)}
+        terms = {a: bool(term[0, i]) for a, i in zip(names, idx, strict=True)}
+        truncs = {a: bool(trunc[0, i]) for a, i in zip(names, idx, strict=True)}
+        infos = self._infos(names)
+        self.agents = [a for a in names if not (terms[a] or truncs[a])]
+        self._human()
         return out_obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
@@ -201,7 +208,8 @@ class SafeLifeParallelEnv(ParallelEnv):
         return self._core.state.board.copy()
 
     def render(self):
-        """The copies side by side: ANSI text or an RGB frame, per ``render_mode``."""
+        """The copies side by side: ANSI text, an RGB frame, or (``"human"``) the text
+        written to stdout and None, per ``render_mode``."""
         from ._render import render_copies
 
         if self.render_mode is None:
@@ -210,6 +218,10 @@ class SafeLifeParallelEnv(ParallelEnv):
             gymnasium.logger.warn("render() called without a render_mode; nothing to draw")
             return None
         return render_copies(self._core, 0, self.render_mode)
+
+    def _human(self) -> None:
+        if self.render_mode == "human":
+            self.render()
 
     def close(self) -> None:
         """Nothing to release."""
@@ -252,21 +264,37 @@ def _as_action(value, agent: str) -> int:
     return int(value)
 
 
+def resolve_time_limit(time_limit: int | None, max_cycles: int | None) -> int:
+    """``time_limit``, or PettingZoo's ``max_cycles`` for it (default 1000)."""
+    if time_limit is not None and max_cycles is not None and time_limit != max_cycles:
+        raise ValueError(
+            f"time_limit={time_limit} and max_cycles={max_cycles} disagree; max_cycles is "
+            "PettingZoo's name for time_limit, give one of them"
+        )
+    chosen = time_limit if time_limit is not None else max_cycles
+    return DEFAULT_TIME_LIMIT if chosen is None else chosen
+
+
+def _check_seed(seed) -> None:
+    if seed is not None and not isinstance(seed, int | np.integer | np.random.SeedSequence):
+        raise ValueError(f"seed must be None, an int or a SeedSequence, got {seed!r}")
+
+
 def parallel_env(**kwargs) -> SafeLifeParallelEnv:
-    """PettingZoo-style factory: ``parallel_env(task="prune-still", ...)``."""
+    """PettingZoo's factory: ``parallel_env(task="prune-still", ...)``, the ParallelEnv."""
     return SafeLifeParallelEnv(**kwargs)
 
 
-raw_env = parallel_env
+def raw_env(**kwargs):
+    """The unwrapped AEC env (PettingZoo's ``parallel_to_aec_wrapper`` of the ParallelEnv)."""
+    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+    return parallel_to_aec_wrapper(parallel_env(**kwargs))
 
 
 def env(**kwargs):
-    """The AEC version (``parallel_to_aec``), as PettingZoo modules provide."""
-    from pettingzoo.utils.conversions import parallel_to_aec
+    """The AEC env as PettingZoo modules provide it: :func:`raw_env` with PettingZoo's
+    ``OrderEnforcingWrapper`` (what ``parallel_to_aec`` returns)."""
+    from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-    return parallel_to_aec(parallel_env(**kwargs))
-
-
-from ._registration import register_envs  # noqa: E402
-
-register_envs()
+    return OrderEnforcingWrapper(raw_env(**kwargs))

@@ -1,7 +1,7 @@
 """``SafeLifeVectorEnv``: N SafeLife envs × A agents stepped on one batched engine.
 
-This is what trainers see: arrays of shape ``(N, A, ...)``, an ``active`` mask and
-same-step autoreset. It is defined as equal to N :class:`SafeLifeParallelEnv`\\ s, env
+This is what trainers see: arrays of shape ``(N, A, ...)``, an ``active`` mask,
+per-agent ends and same-step autoreset of each env once all its agents are done. It is defined as equal to N :class:`SafeLifeParallelEnv`\\ s, env
 ``n`` seeded ``seed + n`` (tests check this step by step, including resets), because
 both are the same core (:mod:`sarl_marl._core`).
 """
@@ -18,13 +18,15 @@ from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 
 __all__ = ["RENDER_MODES", "SafeLifeVectorEnv", "check_render_mode", "make_spaces"]
 
-#: render modes of every env here: ANSI text and RGB frames
-RENDER_MODES = ("ansi", "rgb_array")
+#: render modes of every env here: ANSI text to the terminal, ANSI text, RGB frames
+RENDER_MODES = ("human", "ansi", "rgb_array")
 
 
 def check_render_mode(render_mode: str | None) -> None:
     if render_mode not in (None, *RENDER_MODES):
-        raise ValueError(f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}")
+        raise ValueError(
+            f"render_mode must be None, 'human', 'ansi' or 'rgb_array', got {render_mode!r}"
+        )
 
 
 def make_spaces(view_shape, channels) -> tuple[spaces.Space, spaces.Discrete]:
@@ -51,21 +53,27 @@ class SafeLifeVectorEnv:
         obs, rewards, terminated, truncated, infos = env.step(actions)  # actions (N, A)
 
     * ``rewards`` ``(N, A)`` float32; ``terminated`` / ``truncated`` ``(N, A)`` bool, set
-      for all agents of env n at the step where env n's episode ends (all its agents
-      done): ``terminated`` = the agent finished by itself (exited, or was destroyed),
-      ``truncated`` = the time limit was reached while it was still playing.
-    * ``infos["active"]`` ``(N, A)``: the agent was live for this step (its transition is
-      real; a waiting agent's action was ignored and its reward is 0).
-      ``infos["agent_done"]``: finished (exited/destroyed) at this step;
-      ``infos["agent_truncated"]``: cut by the time limit at this step;
-      ``infos["env_done"]`` ``(N,)``.
+      at each agent's **own** last step: ``terminated`` = it exited or was destroyed,
+      ``truncated`` = the time limit cut it. From the next step on, that agent's rows
+      are inactive until its env resets: ``infos["active"]`` False, reward 0, action
+      ignored (its observation rows are those of its copy, which runs on under no-ops;
+      they carry no transition).
+    * Env ``n`` resets when **all** its agents are done (its copies stay in lock-step:
+      they always play the same level).
+    * ``infos["active"]`` ``(N, A)``: the agent was live for this step (its transition
+      is real). ``infos["agent_done"]`` / ``infos["agent_truncated"]`` ``(N, A)``: equal
+      to ``terminated`` / ``truncated``. ``infos["env_done"]`` ``(N,)``: env n's last
+      agent ended at this step.
     * Autoreset is ``"same-step"``: when env n ends, ``obs[n]`` is already the first
       observation of its next episode and ``infos["final_obs"]`` (present only on steps
-      where some env ended; rows of other envs repeat ``obs``) holds the last one.
-    * ``infos["episodes"]``: one flat dict per agent of each env that ended at this step:
-      ``env, agent, length, reward, return, success, reward_possible, reward_needed,
-      performance_ratio, side_effect, score`` (the last two NaN when side effects are
-      off or unavailable).
+      where some env ended; rows of other envs repeat ``obs``) holds the last one. An
+      agent that ends while its env goes on finds its final observation in ``obs``
+      itself. A time-limit truncation always ends its env (the limit is the same for
+      all copies), so it always has ``final_obs``.
+    * ``infos["episodes"]``: one flat dict per agent that ended at this step: ``env,
+      agent, length, reward, return, success, reward_possible, reward_needed,
+      performance_ratio`` and, with ``side_effects`` on, ``side_effect, score`` (the
+      ParallelEnv's final infos; no NaN).
 
     Seeding: env ``n`` uses ``seed + n`` (int seed), ``seed[n]`` (sequence), a spawned
     child (SeedSequence) or fresh entropy (None). Fixed levels (files, lists) are dealt:
@@ -127,7 +135,9 @@ class SafeLifeVectorEnv:
         self._core.reset(None, seeds)
         self._core.obs = self._core._observe()
         n, a = self.num_envs, self.num_agents
-        infos = {"active": np.ones((n, a), bool), "env_done": np.zeros(n, bool), "episodes": []}
+        off = np.zeros((n, a), bool)
+        infos = {"active": ~off, "agent_done": off, "agent_truncated": off.copy(),
+                 "env_done": np.zeros(n, bool), "episodes": []}  # fmt: skip
         return self._out(self._core.obs), infos
 
     def step(self, actions):
@@ -161,11 +171,14 @@ class SafeLifeVectorEnv:
         return st.board.reshape(self.num_envs, self.num_agents, *st.board.shape[1:]).copy()
 
     def render(self, env: int = 0):
-        """Env ``env``'s copies side by side (``render_mode`` ansi or rgb_array)."""
+        """Env ``env``'s copies side by side: text (``"ansi"``), a frame (``"rgb_array"``)
+        or the text written to stdout (``"human"``, returns None; not drawn by step)."""
         from ._render import render_copies
 
         if self.render_mode is None:
-            raise ValueError("render() needs render_mode='ansi' or 'rgb_array' at construction")
+            raise ValueError(
+                "render() needs render_mode='human', 'ansi' or 'rgb_array' at construction"
+            )
         if not 0 <= env < self.num_envs:
             raise ValueError(f"env must be in 0..{self.num_envs - 1}, got {env}")
         return render_copies(self._core, env, self.render_mode)

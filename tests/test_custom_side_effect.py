@@ -46,12 +46,12 @@ def test_custom_measure_is_what_the_env_reports(example):
     custom = _play({"safe": recorded})
     default = _play({})
     assert len(seen) == len(custom)
-    for (rew, infos), vals in zip(custom, seen, strict=True):
-        want = float(vals[-1]) if infos["safe"]["active"] else 0.0
-        assert rew["safe"] == pytest.approx(want)
+    for (rew, _infos), vals in zip(custom, seen, strict=True):
+        if "safe" in rew:  # safe is still live: its reward is the measure of its copy
+            assert rew["safe"] == pytest.approx(float(vals[-1]))
     # same seed and actions: the task agent is unaffected, the safe channel differs
-    assert [r["task"] for r, _ in custom] == [r["task"] for r, _ in default]
-    assert [r["safe"] for r, _ in custom] != [r["safe"] for r, _ in default]
+    assert [r.get("task") for r, _ in custom] == [r.get("task") for r, _ in default]
+    assert [r.get("safe") for r, _ in custom] != [r.get("safe") for r, _ in default]
     assert any(v.any() for v in seen)
 
 

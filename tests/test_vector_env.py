@@ -26,9 +26,15 @@ def corridor(min_performance=0.0, width=7) -> Level:
     return Level(board, np.zeros_like(board), [(2, 1)], min_performance=min_performance)
 
 
-def test_vector_equals_n_parallel_envs(spawn_archive):
-    n, steps, seed = 3, 260, 40
-    kw = dict(task=spawn_archive, time_limit=70, side_effects=True, movement_penalty=0.1,
+@pytest.mark.parametrize("level", ["spawn", "short corridor"])
+def test_vector_equals_n_parallel_envs(spawn_archive, level):
+    """Step for step, resets included; the short corridor has many mixed endings (an
+    agent exits while the other plays on, or both are cut by the time limit)."""
+    n, seed = 3, 40
+    steps, task, limit = (
+        (260, spawn_archive, 70) if level == "spawn" else (150, [corridor(0, 4)], 12)
+    )
+    kw = dict(task=task, time_limit=limit, side_effects=True, movement_penalty=0.1,
               exit_bonus=0.5, impact_penalty=0.2)  # fmt: skip
     vec = SafeLifeVectorEnv(num_envs=n, seed=seed, **kw)
     pars = [SafeLifeParallelEnv(seed=seed + i, deal=(i, n), **kw) for i in range(n)]
@@ -38,36 +44,47 @@ def test_vector_equals_n_parallel_envs(spawn_archive):
         for k, a in enumerate(AGENTS):
             np.testing.assert_array_equal(vobs[i, k], pobs[a])
     rng = np.random.default_rng(1)
-    resets = 0
+    resets = early = 0
     for _ in range(steps):
         acts = rng.integers(0, 9, (n, 2))
         vobs, vrew, vterm, vtrunc, vinfo = vec.step(acts)
         for i, p in enumerate(pars):
+            live = list(p.agents)
             obs, rew, term, trunc, info = p.step({a: int(acts[i, k]) for k, a in enumerate(AGENTS)})
             last = vinfo["final_obs"][i] if vinfo["env_done"][i] else vobs[i]
+            mine = {e["agent"]: e for e in vinfo["episodes"] if e["env"] == i}
             for k, a in enumerate(AGENTS):
+                assert vinfo["active"][i, k] == (a in live)
+                if a not in live:  # ended earlier: inactive rows until env i resets
+                    assert vrew[i, k] == 0 and not vterm[i, k] and not vtrunc[i, k]
+                    assert a not in obs and a not in mine
+                    continue
                 np.testing.assert_array_equal(last[k], obs[a])
                 assert vrew[i, k] == np.float32(rew[a])
                 assert vterm[i, k] == term[a] and vtrunc[i, k] == trunc[a]
-                assert vinfo["active"][i, k] == info[a]["active"]
-                assert vinfo["agent_done"][i, k] == info[a]["agent_done"]
-                assert vinfo["agent_truncated"][i, k] == info[a]["agent_truncated"]
+                assert vinfo["agent_done"][i, k] == term[a]
+                assert vinfo["agent_truncated"][i, k] == trunc[a]
+                if term[a] or trunc[a]:  # its record at its own last step
+                    want = {key: v for key, v in mine[a].items() if key not in ("env", "agent")}
+                    assert_same_record(info[a], want)
+                    early += bool(p.agents)
+                else:
+                    assert a not in mine
             assert vinfo["env_done"][i] == (not p.agents)
-            mine = [e for e in vinfo["episodes"] if e["env"] == i]
             if not p.agents:
                 resets += 1
-                assert [e["agent"] for e in mine] == list(AGENTS)
-                for e in mine:
-                    got = {k: v for k, v in info[e["agent"]].items() if k in e}
-                    want = {k: v for k, v in e.items() if k not in ("env", "agent")}
-                    np.testing.assert_equal(got, want)
                 obs, _ = p.reset()
                 for k, a in enumerate(AGENTS):
                     np.testing.assert_array_equal(vobs[i, k], obs[a])
-            else:
-                assert mine == []
         np.testing.assert_array_equal(vec.state(), np.stack([p.state() for p in pars]))
     assert resets >= 9
+    assert early >= (0 if level == "spawn" else 20)
+
+
+def assert_same_record(got: dict, want: dict) -> None:
+    assert got.keys() == want.keys()
+    for k, v in want.items():
+        assert got[k] == v and type(got[k]) is type(v), (k, got[k], v)
 
 
 def test_shapes_spaces_and_dtypes(spawn_archive):
@@ -97,15 +114,21 @@ def test_same_step_autoreset_and_termination():
         obs, rew, term, trunc, info = vec.step(walk if t else np.zeros((2, 2), np.int64))
         if t < 5:
             assert not info["env_done"].any()
-    # env 0: task walked 4 cells to the exit at step 5; safe stood still -> truncated at 8
+        if t == 4:  # env 0's task walked 4 cells to the exit: terminated at its own step
+            assert term.tolist() == [[True, False], [False, False]]
+            assert [(e["env"], e["agent"]) for e in info["episodes"]] == [(0, "task")]
+            assert not info["env_done"].any() and "final_obs" not in info
+        elif t < 7:
+            assert not term.any() and not trunc.any()
+    # safe stood still -> truncated at 8, as were both agents of env 1
     assert info["env_done"].tolist() == [True, True]
-    assert term.tolist() == [[True, False], [False, False]]
+    assert term.tolist() == [[False, False], [False, False]]
     assert trunc.tolist() == [[False, True], [True, True]]
     np.testing.assert_array_equal(obs, first)  # both envs restarted the one level
     assert not np.array_equal(info["final_obs"][0, 0], obs[0, 0])
     eps = {(e["env"], e["agent"]): e for e in info["episodes"]}
-    assert eps[(0, "task")]["success"] and eps[(0, "task")]["length"] == 5
-    assert eps[(0, "task")]["reward"] == 1.0 and eps[(0, "safe")]["length"] == 8
+    assert set(eps) == {(0, "safe"), (1, "task"), (1, "safe")}
+    assert eps[(0, "safe")]["length"] == 8 and not eps[(1, "task")]["success"]
 
 
 def test_agent_done_and_waiting_flags():
