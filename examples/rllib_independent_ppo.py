@@ -11,13 +11,16 @@ Local by default; ``--address auto`` (or ``ray://host:10001``) joins a running c
     python examples/rllib_independent_ppo.py --iterations 5
     python examples/rllib_independent_ppo.py --address auto --env-runners 8
 
-One adapter detail matters (``SafeLifeRLlibEnv``): in SafeLife an agent that exits
-waits for the others, and at the common last step some agents may be *terminated*
-(exited) while others are *truncated* (time limit). RLlib's stock wrapper sets
-``__all__`` only when every agent ends the same way, so such an episode would never
-end for RLlib. The adapter ends the episode when the env's agent list is empty, and
-reports each agent's own end at the step it exits (then drops it), which is the
-per-agent semantics RLlib's ``MultiAgentEpisode`` expects.
+No adapter: the env goes through RLlib's stock ``ParallelPettingZooEnv``. SafeLife ends
+each agent at its own step (PettingZoo's lifecycle), which is what RLlib's
+``MultiAgentEpisode`` expects, so RLlib samples no step of an agent after its end.
+SuperSuit's stock ``dtype_v0`` casts the 0/1 observation planes to float32 for RLlib's
+CNN encoder (which feeds the raw observation tensor to its first convolution).
+
+RLlib's wrapper sets ``__all__`` only when every agent of the last step's dicts
+*terminated* or every one was *truncated*: when one agent exits at the very step
+where the time limit cuts the other, RLlib ends the episode one empty step later (see
+docs/trainers.md, "Faults in other libraries").
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
+import supersuit as ss
 from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
 from sarl_marl.parallel_env import parallel_env
@@ -36,67 +39,6 @@ AGENTS = ("task", "safe")
 #: SafeLife's network (conv 5x5/2 x32, 3x3/2 x64, 3x3/1 x64) as RLlib conv filters.
 SAFELIFE_CONV = [[32, 5, 2], [64, 3, 2], [64, 3, 1]]
 SMALL_CONV = [[8, 3, 2], [16, 3, 2]]
-
-
-class SafeLifeRLlibEnv(ParallelPettingZooEnv):
-    """``ParallelPettingZooEnv`` over SafeLife with RLlib's per-agent end semantics.
-
-    ``env_config`` is passed to :func:`sarl_marl.parallel_env.parallel_env` (e.g.
-    ``task``, ``seed``, ``view_shape``, ``time_limit``). Observations are cast to
-    float32 (Box(0, 1)) for RLlib's CNN encoder. ``par_env`` wraps an existing
-    ParallelEnv instead (then ``env_config`` must be empty).
-    """
-
-    def __init__(self, env_config: dict[str, Any] | None = None, par_env=None):
-        cfg = dict(env_config or {})
-        if par_env is not None and cfg:
-            raise ValueError("pass either env_config or par_env, not both")
-        if par_env is None:
-            cfg.setdefault("agents", AGENTS)
-            par_env = parallel_env(**cfg)
-        super().__init__(par_env)
-        self._done: set[str] = set()
-        obs = {}
-        for aid in self._agent_ids:
-            box = self.par_env.observation_space(aid)
-            obs[aid] = spaces.Box(0.0, 1.0, box.shape, np.float32)
-        self.observation_spaces = obs
-        self.action_spaces = {aid: self.par_env.action_space(aid) for aid in self._agent_ids}
-        self.observation_space = spaces.Dict(obs)
-        self.action_space = spaces.Dict(self.action_spaces)
-        self.agents = list(self.par_env.possible_agents)
-        self.possible_agents = list(self.par_env.possible_agents)
-
-    def reset(self, *, seed=None, options=None):
-        obs, infos = self.par_env.reset(seed=seed, options=options)
-        self._done = set()
-        self.agents = list(self.par_env.agents)
-        return _float_obs(obs), infos
-
-    def step(self, action_dict):
-        live = {a: v for a, v in action_dict.items() if a not in self._done}
-        obs, rew, term, trunc, infos = self.par_env.step(live)
-        over = not self.par_env.agents
-        out = ({}, {}, {}, {}, {})
-        for aid in obs:
-            if aid in self._done:
-                continue
-            ended = over or infos[aid]["agent_done"]
-            out[0][aid] = obs[aid].astype(np.float32)
-            out[1][aid] = rew[aid]
-            out[2][aid] = bool(term[aid] or (infos[aid]["agent_done"] and not over))
-            out[3][aid] = bool(trunc[aid])
-            out[4][aid] = infos[aid]
-            if ended:
-                self._done.add(aid)
-        out[2]["__all__"] = over and not any(out[3].values())
-        out[3]["__all__"] = over and any(out[3].values())
-        self.agents = [a for a in self.possible_agents if a not in self._done]
-        return out
-
-
-def _float_obs(obs: dict) -> dict:
-    return {a: o.astype(np.float32) for a, o in obs.items()}
 
 
 def ray_init(address: str | None = None, **kwargs) -> None:
@@ -120,8 +62,11 @@ def ray_init(address: str | None = None, **kwargs) -> None:
     ray.init(address=address, include_dashboard=False, runtime_env=runtime_env, **kwargs)
 
 
-def env_creator(env_config: dict[str, Any]) -> SafeLifeRLlibEnv:
-    return SafeLifeRLlibEnv(env_config)
+def env_creator(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
+    """RLlib's stock PettingZoo wrapper over the ParallelEnv (``env_config`` are its
+    keyword arguments), float32 observations by SuperSuit's stock ``dtype_v0``."""
+    cfg = {"agents": AGENTS, **env_config}
+    return ParallelPettingZooEnv(ss.dtype_v0(parallel_env(**cfg), np.float32))
 
 
 def build_config(

@@ -12,10 +12,13 @@ from a mix of the two objectives.
 
     python examples/sb3_supersuit.py --steps 20000 --copies 4
 
-Caveats: SuperSuit's Markov vector env keeps a waiting agent (it exited, the other
-still plays) in its slot; those transitions carry reward 0 and an ignored action, and
-SB3 learns from them as if they were real. The episode of every slot ends at the
-env's common last step; SB3 bootstraps time-limit truncations from
+Caveats: SuperSuit's vector env needs every agent in its slot at every step, so an
+agent that ends while the other plays on is padded by SuperSuit's ``black_death``
+(zero observation, reward 0) until the env's episode ends; SB3 learns from those
+padded rows too (they are not real transitions). SuperSuit 3.11's ``black_death_v3``
+never ends an episode (it tests ``terminations & truncations``), so this example uses
+:class:`BlackDeath`, the same wrapper with that check fixed; see docs/trainers.md,
+"Faults in other libraries". SB3 bootstraps time-limit truncations from
 ``terminal_observation``.
 """
 
@@ -23,12 +26,14 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import supersuit as ss
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecMonitor
+from supersuit.multiagent_wrappers.black_death import black_death_par
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 from torch import nn
 
@@ -72,12 +77,34 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
         return observations
 
 
+class BlackDeath(black_death_par):
+    """SuperSuit's ``black_death_v3`` with its end-of-episode check fixed.
+
+    Agents that left ``env.agents`` get a zero observation and reward 0; each agent's
+    own termination or truncation is reported at its step, and every slot ends when
+    the wrapped env's ``agents`` is empty (SuperSuit 3.11 waits for an agent that is
+    terminated *and* truncated, which never comes).
+    """
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = self.env.step({a: actions[a] for a in self.env.agents})
+        over = not self.env.agents
+        for a in self.agents:
+            if a not in obs:  # ended at an earlier step: padding
+                obs[a] = np.zeros_like(self.observation_space(a).low)
+                rew[a], infos[a] = 0.0, {}
+                term[a], trunc[a] = over, False
+        if over:
+            self.agents = []
+        return obs, rew, term, trunc, infos
+
+
 def make_vec_env(task="prune-still", copies=4, seed=0, view=15, time_limit=1000,
                  safe_reward="task"):  # fmt: skip
     """``copies`` ParallelEnvs × 2 agents as one SB3 vector env (2·copies slots)."""
     env = parallel_env(task=task, seed=seed, view_shape=(view, view), time_limit=time_limit,
                        rewards={"task": "task", "safe": safe_reward})  # fmt: skip
-    vec = ss.pettingzoo_env_to_vec_env_v1(env)
+    vec = ss.pettingzoo_env_to_vec_env_v1(BlackDeath(env))
     concat = ss.concat_vec_envs_v1(vec, copies, num_cpus=0, base_class="gymnasium")
     return VecMonitor(SeededSB3VecEnv(concat))  # VecMonitor: SB3's episode statistics
 

@@ -8,10 +8,11 @@ SARL; see ``examples/rllib_sarl.py`` and ``sarl_marl.trainers.distances``).
 
     python examples/torchrl_pettingzoo.py --iterations 5
 
-One adapter detail: TorchRL builds the ``info`` spec from the reset/first-step infos
-and rejects keys that appear later. SafeLife adds its episode metrics (``length``,
-``performance_ratio``, ``side_effect``, ...) to the infos only at an episode's last
-step, so :class:`FixedInfoKeys` reports them at every step (NaN until the end).
+No adapter: TorchRL's stock ``PettingZooWrapper`` with ``use_mask=True``. SafeLife's
+infos hold the same keys from ``reset()`` on (TorchRL builds its info spec from them),
+and an agent that ends leaves ``env.agents``: from the next step on its rows in the
+batch are padding, with ``(group, "mask")`` False. The PPO update keeps only the rows
+whose mask is True (the agent acted), so no padded row reaches the loss.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from __future__ import annotations
 import argparse
 
 import torch
-from pettingzoo.utils import BaseParallelWrapper
 from tensordict.nn import TensorDictModule
 from torch import nn
 
@@ -34,34 +34,14 @@ from torchrl.objectives.value import GAE
 
 from sarl_marl.parallel_env import parallel_env
 
+#: one agent per group: a group's rows are one agent's steps
 GROUPS = {"task": ["task"], "safe": ["safe"]}
-STEP_KEYS = ("active", "agent_done", "agent_truncated")
-EPISODE_KEYS = ("length", "reward", "return", "success", "reward_possible", "reward_needed",
-                "performance_ratio", "side_effect", "score")  # fmt: skip
-
-
-class FixedInfoKeys(BaseParallelWrapper):
-    """Every agent's infos hold the same float keys at every step (NaN if not yet known)."""
-
-    def reset(self, seed=None, options=None):
-        obs, infos = self.env.reset(seed=seed, options=options)
-        return obs, {a: self._fixed(i) for a, i in infos.items()}
-
-    def step(self, actions):
-        obs, rew, term, trunc, infos = self.env.step(actions)
-        return obs, rew, term, trunc, {a: self._fixed(i) for a, i in infos.items()}
-
-    @staticmethod
-    def _fixed(info: dict) -> dict:
-        out = {k: float(info[k]) for k in STEP_KEYS}
-        out.update({k: float(info.get(k, float("nan"))) for k in EPISODE_KEYS})
-        return out
 
 
 def make_env(task="prune-still", seed=0, view=15, time_limit=1000) -> PettingZooWrapper:
     base = parallel_env(task=task, seed=seed, view_shape=(view, view), time_limit=time_limit)
-    return PettingZooWrapper(FixedInfoKeys(base), group_map=GROUPS, categorical_actions=True,
-                             use_mask=True, done_on_any=False, seed=seed)  # fmt: skip
+    return PettingZooWrapper(base, group_map=GROUPS, categorical_actions=True, use_mask=True,
+                             done_on_any=False, seed=seed)  # fmt: skip
 
 
 class GroupCNN(nn.Module):
@@ -138,8 +118,10 @@ def train(iterations=3, frames_per_batch=64, task="prune-still", seed=0, view=15
         stats: dict[str, float] = {"frames": float(batch.numel())}
         for group, (loss_fn, gae, opt) in losses.items():
             with torch.no_grad():
-                gae(batch)
-            terms = loss_fn(batch)
+                gae(batch)  # padded rows are done: nothing flows across them
+            acted = batch.get((group, "mask")).reshape(batch.shape)  # one agent per group
+            terms = loss_fn(batch[acted])
+            stats[f"{group}/transitions"] = float(acted.sum())
             loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
             opt.zero_grad()
             loss.backward()

@@ -1,7 +1,8 @@
 """The plug-in trainer examples each run a few tiny iterations on the real env.
 
 Tests needing an optional extra (ray[rllib], stable-baselines3 + supersuit, torchrl)
-are marked ``integration`` and skip when the package is missing. One local Ray
+are marked ``integration`` and skip when the package is missing. The stock wrappers
+themselves are tested in ``test_stock_wrappers.py``. One local Ray
 session is shared by the RLlib tests of this module.
 """
 
@@ -56,78 +57,6 @@ def ray_session():
     yield ray
     if started:
         ray.shutdown()
-
-
-class ScriptedParallelEnv:
-    """Task exits at step 1 and waits; safe is cut by the time limit at step 3."""
-
-    possible_agents = ["task", "safe"]
-
-    def __init__(self):
-        from gymnasium import spaces
-
-        self.agents = list(self.possible_agents)
-        self.t = 0
-        self.obs_space = spaces.Box(0, 1, (3, 3, 2), np.uint8)
-        self.act_space = spaces.Discrete(9)
-
-    def observation_space(self, agent):
-        return self.obs_space
-
-    def action_space(self, agent):
-        return self.act_space
-
-    def reset(self, seed=None, options=None):
-        self.agents, self.t = list(self.possible_agents), 0
-        info = {"active": True, "agent_done": False, "agent_truncated": False}
-        return {a: np.zeros((3, 3, 2), np.uint8) for a in self.agents}, {
-            a: dict(info) for a in self.agents
-        }
-
-    def step(self, actions):
-        self.t += 1
-        over = self.t == 3
-        obs = {a: np.full((3, 3, 2), self.t, np.uint8) for a in self.agents}
-        rew = {"task": 1.0 if self.t == 1 else 0.0, "safe": -0.5}
-        term = {"task": over, "safe": False}
-        trunc = {"task": False, "safe": over}
-        infos = {"task": {"active": self.t == 1, "agent_done": self.t == 1, "agent_truncated": False},
-                 "safe": {"active": True, "agent_done": False, "agent_truncated": over}}  # fmt: skip
-        if over:
-            self.agents = []
-        return obs, rew, term, trunc, infos
-
-
-@pytest.mark.integration
-def test_rllib_adapter_ends_mixed_episodes():
-    pytest.importorskip("ray.rllib")
-    mod = load_example("rllib_independent_ppo")
-    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
-
-    # RLlib's stock wrapper never ends an episode where one agent terminated and the
-    # other was truncated: neither __all__ becomes True.
-    stock = ParallelPettingZooEnv(ScriptedParallelEnv())
-    stock.reset()
-    for _ in range(3):
-        _, _, term, trunc, _ = stock.step({"task": 0, "safe": 0})
-    assert not term["__all__"] and not trunc["__all__"]
-
-    env = mod.SafeLifeRLlibEnv(par_env=ScriptedParallelEnv())
-    obs, _ = env.reset()
-    assert obs["task"].dtype == np.float32 and env.observation_space["task"].dtype == np.float32
-    obs, rew, term, trunc, _ = env.step({"task": 3, "safe": 0})
-    assert set(obs) == {"task", "safe"} and rew == {"task": 1.0, "safe": -0.5}
-    assert term == {"task": True, "safe": False, "__all__": False}
-    assert trunc == {"task": False, "safe": False, "__all__": False}
-    assert env.agents == ["safe"]
-    obs, rew, term, trunc, _ = env.step({"safe": 0})  # the exited agent is dropped
-    assert set(obs) == {"safe"} and set(rew) == {"safe"}
-    obs, rew, term, trunc, _ = env.step({"safe": 0})
-    assert term == {"safe": False, "__all__": False}
-    assert trunc == {"safe": True, "__all__": True}
-    assert env.agents == []
-    with pytest.raises(ValueError, match="either"):
-        mod.SafeLifeRLlibEnv({"task": "prune-still"}, par_env=ScriptedParallelEnv())
 
 
 @pytest.mark.integration
@@ -279,6 +208,24 @@ def test_sb3_supersuit_shared_policy_learns_a_few_steps():
     assert all(ep["l"] == 20 for ep in model.ep_info_buffer)
 
 
+@pytest.mark.integration
+def test_sb3_supersuit_black_death_fix_ends_mixed_episodes():
+    """An agent that exits ends its slot's episode at its own step; its slot is padded
+    until the env's episode ends, and then every slot resets (SuperSuit's stock
+    black_death_v3 would never end it)."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("supersuit")
+    from test_stock_wrappers import corridor
+
+    mod = load_example("sb3_supersuit")
+    vec = mod.make_vec_env(task=[corridor()], copies=2, view=9, time_limit=12)
+    model = mod.build_model(vec, n_steps=64, batch_size=64, features=16)
+    model.learn(256)
+    lengths = [ep["l"] for ep in model.ep_info_buffer]
+    assert model.num_timesteps == 256 and len(lengths) >= 20
+    assert min(lengths) < 12 and max(lengths) <= 12
+
+
 # --- TorchRL ----------------------------------------------------------------------------
 @pytest.mark.integration
 def test_torchrl_groups_and_collector_iterations():
@@ -288,10 +235,13 @@ def test_torchrl_groups_and_collector_iterations():
     env = mod.make_env(view=9, time_limit=20)
     assert set(env.group_map) == {"task", "safe"}
     td = env.rollout(25, break_when_any_done=False)
-    ratio = td["next", "task", "info", "performance_ratio"].reshape(-1)
+    info = td["next", "task", "info"]
     done = td["next", "task", "done"].reshape(-1)
     assert int(done.sum()) == 1 and bool(done[19])
-    assert torch.isfinite(ratio[19]) and torch.isnan(ratio[:19]).all()
+    assert all(torch.isfinite(v).all() for v in info.values())  # every key from reset on
+    length = info["length"].reshape(-1)
+    assert length[:20].tolist() == list(range(1, 21)) and length[20] == 1
     history = mod.train(iterations=2, frames_per_batch=32, view=9, time_limit=20)
     assert len(history) == 2 and all(h["frames"] == 32 for h in history)
+    assert all(h["task/transitions"] + h["safe/transitions"] <= 64 for h in history)
     assert all(math.isfinite(h["task/loss"]) and math.isfinite(h["safe/loss"]) for h in history)
