@@ -13,6 +13,7 @@ from pettingzoo import ParallelEnv
 
 from ._core import Core, Shaping
 from ._levels import root_seed
+from .safelife import serial
 from .safelife.engine import DEFAULT_TIME_LIMIT
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 from .vector import RENDER_MODES, check_render_mode, make_spaces
@@ -232,11 +233,17 @@ class SafeLifeParallelEnv(ParallelEnv):
 
     def state_dict(self) -> dict:
         """The full env state as plain data (arrays, numbers, lists, dicts): no pickle."""
-        return self._core.state_dict()
+        return {**self._core.state_dict(), "np_random": serial.generator_state(self.np_random)}
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore :meth:`state_dict` into an env built with the same arguments."""
+        """Restore :meth:`state_dict` into an env built with the same arguments
+        (``agents`` too: the agents whose copies are still live)."""
+        if not isinstance(state, dict) or "np_random" not in state:
+            raise ValueError("env state: malformed (no 'np_random')")
         self._core.load_state_dict(state)
+        self.np_random = serial.generator_from(state["np_random"])
+        live = self._core.state.active[:, 0]
+        self.agents = [a for a in self.possible_agents if live[self._index[a]]]
 
     @property
     def game_state(self):

@@ -48,6 +48,18 @@ def test_pettingzoo_registry():
     assert aec.agent_selection == "task"
 
 
+def test_human_render_mode_writes_to_stdout(archive, capsys):
+    env = SafeLifeGymEnv(task=archive, side_effects=False, render_mode="human")
+    env.reset(seed=0)
+    env.step(0)
+    assert env.render() is None
+    text = SafeLifeGymEnv(task=archive, side_effects=False, render_mode="ansi")
+    text.reset(seed=0)
+    first = text.render()
+    text.step(0)
+    assert capsys.readouterr().out == first + 2 * text.render()
+
+
 def test_episode_runs_to_truncation_with_metrics(archive):
     env = SafeLifeGymEnv(task=archive, time_limit=30, side_effects=True)
     env.reset(seed=4)

@@ -311,6 +311,24 @@ def test_agent_lifecycle_follows_pettingzoo(archive):
     assert env.agents == ["task", "safe"]
 
 
+def test_state_dict_mid_episode_restores_the_live_agents():
+    kw = dict(task=[corridor(4)], seed=0, time_limit=10)
+    env = SafeLifeParallelEnv(**kw)
+    env.reset(seed=0)
+    env.step({"task": 0, "safe": 0})
+    env.step({"task": 2, "safe": 0})  # task exits
+    env.np_random.random()
+    other = SafeLifeParallelEnv(**kw)
+    other.load_state_dict(env.state_dict())
+    assert other.agents == env.agents == ["safe"]
+    assert other.np_random.random() == env.np_random.random()
+    for _ in range(3):
+        for x, y in zip(env.step({"safe": 1}), other.step({"safe": 1}), strict=True):
+            assert_equal(x, y)
+    with pytest.raises(ValueError, match="env state"):
+        other.load_state_dict({"game": {}})
+
+
 def test_infos_with_side_effects_off_have_no_side_effect_keys(archive):
     env = make(archive, seed=0, time_limit=5)
     _, infos = env.reset(seed=0)

@@ -277,7 +277,8 @@ def test_skrl_ippo_needs_every_agent_at_every_step():
     from skrl.trainers.torch import SequentialTrainer
 
     torch.manual_seed(0)
-    trainer_cfg = {"timesteps": 300, "headless": True, "disable_progressbar": True}
+    trainer_cfg = {"timesteps": 300, "headless": True, "disable_progressbar": True,
+                   "close_environment_at_exit": False}  # fmt: skip
     stock = wrap_env(CountingEnv(seed=0, time_limit=12), wrapper="pettingzoo")
     ippo, _ = skrl_ippo(stock)
     with pytest.raises(KeyError):
