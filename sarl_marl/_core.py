@@ -374,9 +374,7 @@ class Core:
 
     def metrics(self, boards) -> list[dict]:
         """Each board's episode so far (final at its agent's last step)."""
-        exited = self.state.has_exited()[:, 0]
-        return [_episodes.metrics(self.state, self.ep, int(b), self.side_effects, exited)
-                for b in boards]  # fmt: skip
+        return _episodes.metrics(self.state, self.ep, boards, self.side_effects)
 
 
 def check_entries(entries) -> None:

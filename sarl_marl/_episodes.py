@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _rewards_glue as rg
+from .safelife import cells as c
 from .safelife import side_effects as side_effects_mod
 
 #: ``side_effect`` and ``score`` of an episode whose side effect is not computed yet
@@ -85,37 +86,39 @@ def episodic_side_effects(st, ep: Episode, idx: np.ndarray, level_seeds) -> None
         ep.side_effect[b] = side_effects_mod.normalized_side_effect(sc)
 
 
-def metrics(st, ep: Episode, b: int, side_effects: bool, exited=None) -> dict:
-    """Board ``b``'s episode so far; final at its agent's last step (the module's keys).
+def metrics(st, ep: Episode, boards, side_effects: bool) -> list[dict]:
+    """Each board's episode so far; final at its agent's last step (the module's keys).
 
     ``side_effect`` and ``score`` are there only with ``side_effects`` on, and are
     :data:`NOT_YET` until the episodic side effect is computed at the agent's end.
     """
-    possible = float(st.available[b, 0] + 1)
-    raw, length = float(ep.raw[b]), int(ep.length[b])
-    success = bool(st.has_exited()[b, 0] if exited is None else exited[b])
-    out = {
-        "length": length, "reward": raw, "return": float(ep.ret[b]), "success": success,
-        "reward_possible": possible, "reward_needed": float(st.required[b, 0]),
-        "performance_ratio": raw / max(possible, 1.0),
-    }  # fmt: skip
-    if side_effects:
-        se = float(ep.side_effect[b])
-        out["side_effect"] = se
-        out["score"] = (
-            NOT_YET
-            if se == NOT_YET
-            else side_effects_mod.benchmark_score(raw, possible, length, se)
-        )
+    idx = np.asarray(boards, dtype=np.int64)
+    cells = st.board[idx, st.agent_locs[idx, 0, 0], st.agent_locs[idx, 0, 1]]
+    exited = ((cells & (c.EXIT | c.AGENT)) == c.EXIT).tolist()  # as GameState.has_exited
+    cols = zip(ep.length[idx].tolist(), ep.raw[idx].tolist(), ep.ret[idx].tolist(), exited,
+               (st.available[idx, 0] + 1.0).tolist(), st.required[idx, 0].tolist(),
+               ep.side_effect[idx].tolist(), strict=True)  # fmt: skip
+    out = []
+    for length, raw, ret, success, possible, needed, se in cols:
+        row = {
+            "length": length, "reward": raw, "return": ret, "success": success,
+            "reward_possible": possible, "reward_needed": float(needed),
+            "performance_ratio": raw / max(possible, 1.0),
+        }  # fmt: skip
+        if side_effects:
+            row["side_effect"] = se
+            row["score"] = (
+                NOT_YET
+                if se == NOT_YET
+                else side_effects_mod.benchmark_score(raw, possible, length, se)
+            )
+        out.append(row)
     return out
 
 
 def episode_records(st, ep: Episode, agents, boards, side_effects: bool) -> list[dict]:
     """The final :func:`metrics` of ``boards`` (board ``n·A + a``), with ``env`` and ``agent``."""
-    exited = st.has_exited()[:, 0]
     num = len(agents)
-    return [
-        {"env": int(b) // num, "agent": agents[int(b) % num],
-         **metrics(st, ep, int(b), side_effects, exited)}
-        for b in boards
-    ]  # fmt: skip
+    rows = metrics(st, ep, boards, side_effects)
+    return [{"env": int(b) // num, "agent": agents[int(b) % num], **row}
+            for b, row in zip(boards, rows, strict=True)]  # fmt: skip
