@@ -1,7 +1,9 @@
 """SafeLife as a PettingZoo ``ParallelEnv``: a thin dict <-> array adapter over the core.
 
 No game rules live here: :mod:`sarl_marl._core` (with N = 1) holds them, which is why
-:class:`sarl_marl.vector.SafeLifeVectorEnv` equals N of these step for step.
+:class:`sarl_marl.vector.SafeLifeVectorEnv` equals N of these step for step. The
+PettingZoo factories ``parallel_env``, ``raw_env`` (the unwrapped AEC env) and ``env``
+(the AEC env) are also :mod:`sarl_marl.safelife_v0`, the registered module.
 """
 
 from __future__ import annotations
@@ -205,7 +207,8 @@ class SafeLifeParallelEnv(ParallelEnv):
         return out_obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
-        """Global state: ``(A, H, W)`` uint16, every agent's copy of the board."""
+        """Global state: ``(A, H, W)`` uint16, every agent's copy of the board (a finished
+        agent's copy too: it runs on under no-ops until the reset)."""
         return self._core.state.board.copy()
 
     def render(self):
