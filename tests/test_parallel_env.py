@@ -446,6 +446,18 @@ def test_aec_api_with_an_agent_ending_early():
     assert ends == [("task", True, False), ("safe", False, True)]
 
 
+def test_pettingzoo_parallel_api_and_state_tests_with_agents_ending_apart():
+    """The corridor's exit is one step away: under random play agents end apart."""
+    from pettingzoo.test import parallel_api_test, state_test
+
+    from sarl_marl import safelife_v0
+
+    kw = dict(task=[corridor(4)], seed=0, time_limit=15)
+    parallel_api_test(safelife_v0.parallel_env(**kw), num_cycles=300)
+    warnings.filterwarnings("ignore", message="We recommend agents to be named")
+    state_test(safelife_v0.env(**kw), safelife_v0.parallel_env(**kw), num_cycles=60)
+
+
 @pytest.mark.parametrize(
     "actions, match",
     [
