@@ -227,7 +227,8 @@ class Core:
         return (np.asarray(envs)[:, None] * self.A + np.arange(self.A)).reshape(-1)
 
     def reset(self, envs=None, seeds=None) -> None:
-        """Load the next level of each env in ``envs`` (all by default) on all its copies."""
+        """Load the next level of each env in ``envs`` (all by default) on all its copies;
+        ``obs`` is then the new observation."""
         envs = np.arange(self.N) if envs is None else np.asarray(envs, dtype=np.int64)
         if seeds is not None:
             for n, s in zip(envs, seeds, strict=True):
@@ -242,9 +243,11 @@ class Core:
             self.level_seeds[n] = sq
         self.over[envs] = False
         self._after_reset(envs, [sq for _, sq in drawn])
+        self.obs = self._observe()
 
     def restart(self, envs) -> None:
-        """Reload each env's current level with its current seed (the same episode again)."""
+        """Reload each env's current level with its current seed (the same episode again);
+        ``obs`` is then the new observation."""
         envs = np.asarray(envs, dtype=np.int64).reshape(-1)
         idx = self.boards_of(envs)
         st = self.state
@@ -252,6 +255,7 @@ class Core:
                             [self.level_seeds[b // self.A] for b in idx])  # fmt: skip
         self.over[envs] = False
         self._after_reset(envs, [self.level_seeds[n] for n in envs])
+        self.obs = self._observe()
 
     def _after_reset(self, envs, seqs) -> None:
         idx = self.boards_of(envs)
@@ -333,8 +337,7 @@ class Core:
         if len(done_envs):
             if self.autoreset:
                 info["final_obs"] = self.obs.copy()
-                self.reset(done_envs)
-                self.obs = self._observe()
+                self.reset(done_envs)  # observes the new episodes' first frames
             else:
                 self.over[done_envs] = True
         shape = (self.N, self.A)

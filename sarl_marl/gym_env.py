@@ -75,7 +75,7 @@ class SafeLifeGymEnv(gymnasium.Env):
     def reset(self, *, seed=None, options: dict | None = None):
         super().reset(seed=seed)
         self._core.reset(None, None if seed is None else [seed])
-        obs = self._core.obs = self._core._observe()
+        obs = self._core.obs
         self._human()
         return obs[0, 0].copy(), self._core.metrics([0])[0]
 
@@ -88,6 +88,13 @@ class SafeLifeGymEnv(gymnasium.Env):
         self._human()
         info = self._core.metrics([0])[0]
         return obs[0, 0].copy(), float(rew[0, 0]), bool(term[0, 0]), bool(trunc[0, 0]), info
+
+    def restart(self):
+        """Play the current level again from its start, with the same dynamics seed.
+        Returns ``(obs, info)`` like :meth:`reset`."""
+        self._core.restart([0])
+        self._human()
+        return self._core.obs[0, 0].copy(), self._core.metrics([0])[0]
 
     def render(self):
         from ._render import render_copies

@@ -164,7 +164,7 @@ class SafeLifeParallelEnv(ParallelEnv):
         self._core.reset(None, None if seed is None else [seed])
         if seed is not None:
             self.np_random = np.random.default_rng(root_seed(seed))
-        obs = self._core.obs = self._core._observe()
+        obs = self._core.obs
         self.agents = list(self.possible_agents)
         self._human()
         return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, self._infos(self.agents)

@@ -133,7 +133,6 @@ class SafeLifeVectorEnv:
         """Reset every env (``seed`` as in the constructor). Returns ``(obs, infos)``."""
         seeds = None if seed is None else env_seeds(seed, self.num_envs)
         self._core.reset(None, seeds)
-        self._core.obs = self._core._observe()
         n, a = self.num_envs, self.num_agents
         off = np.zeros((n, a), bool)
         infos = {"active": ~off, "agent_done": off, "agent_truncated": off.copy(),

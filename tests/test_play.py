@@ -80,3 +80,34 @@ def test_play_bad_level_path():
     res = subprocess.run([sys.executable, "-m", "sarl_marl.play", "/no/such/file.npz"],
                          capture_output=True, text=True, stdin=subprocess.DEVNULL, timeout=60)  # fmt: skip
     assert res.returncode == 2 and "no such file" in res.stderr
+
+
+def test_play_lone_escape_keeps_the_next_key_and_ctrl_c_quits_cleanly(tmp_path):
+    path = save_levels([_level("one", 4)], tmp_path / "corridor.npz")
+    master, slave = pty.openpty()
+    def controlling_terminal():  # as in a real terminal: Ctrl-C sends SIGINT to the game
+        import fcntl
+        import termios
+
+        os.setsid()
+        fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+    proc = subprocess.Popen([sys.executable, "-m", "sarl_marl.play", str(path), "--seed", "0"],
+                            stdin=slave, stdout=slave, stderr=slave, close_fds=True,
+                            preexec_fn=controlling_terminal)  # fmt: skip
+    os.close(slave)
+    try:
+        first = _read_until(master, r"keys: wasd")
+        assert "symbols:" in first and "X exit" in first  # the legend
+        os.write(master, b"\x1b")  # a lone Esc (ignored) ...
+        time.sleep(0.5)
+        os.write(master, b"d")  # ... does not swallow the next key
+        assert "one  step 1" in _read_until(master, r"one  step 1 ")
+        os.write(master, b"\x03")  # Ctrl-C: SIGINT from the terminal
+        text = _read_until(master, r"bye")
+        assert "Traceback" not in text and "KeyboardInterrupt" not in text
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        os.close(master)
