@@ -6,8 +6,8 @@ CLI (`python -m sarl_marl.train`) shows the same text. Configs load from mapping
 (YAML/JSON files) with unknown keys rejected by name, and :meth:`TrainConfig.validate`
 raises ``ValueError`` naming the bad field.
 
-Defaults are the paper's hyperparameters (sarl-method.md §7) on SafeLife's PPO
-(safelife-levels-training.md §4.6); the run length and evaluation size default to a
+Defaults are the paper's hyperparameters on SafeLife's PPO (docs/trainers.md lists each
+default and its source); the run length and evaluation size default to a
 short job that finishes in minutes on 2 CPU cores.
 """
 
@@ -110,10 +110,10 @@ class TrainConfig:
     num_minibatches: int = 4
     """Minibatch count as SafeLife names it (see safelife_minibatches)."""
     safelife_minibatches: bool = True
-    """SafeLife quirk T2: split each epoch at num_minibatches cut points, i.e. into
-    num_minibatches + 1 minibatches (5 of 64 out of 320)."""
+    """As SafeLife's trainer does: split each epoch at num_minibatches cut points, i.e.
+    into num_minibatches + 1 minibatches (5 of 64 out of 320)."""
     advantage: str = "safelife"
-    """Advantage estimator: safelife (lambda recursion, discounted returns, T1) or gae
+    """Advantage estimator: safelife (SafeLife's: lambda recursion, discounted returns) or gae
     (standard GAE(lambda) with lambda-returns)."""
     normalize_advantages: bool | None = None
     """Normalise advantages per minibatch; None = False for safelife, True for gae."""
@@ -129,7 +129,7 @@ class TrainConfig:
     entropy_coef: float = 0.01
     """Entropy-bonus coefficient c2."""
     entropy_clip: float = 1.0
-    """The entropy bonus is min(mean entropy, entropy_clip) (SafeLife quirk T3)."""
+    """The entropy bonus is min(mean entropy, entropy_clip) (as SafeLife does)."""
 
     # --- env shaping (task reward channel only) and schedules -------------------------
     movement_penalty: float = 0.1
