@@ -11,7 +11,13 @@ import pytest
 
 from sarl_marl.safelife import cells as c
 from sarl_marl.safelife import engine, physics, rules
-from sarl_marl.safelife.level import Level, load_levels, save_level, save_levels
+from sarl_marl.safelife.level import (
+    DEFAULT_POINTS_TABLE,
+    Level,
+    load_levels,
+    save_level,
+    save_levels,
+)
 from sarl_marl.safelife.observe import observe
 
 L = c.LIFE
@@ -232,6 +238,46 @@ def test_prune_reward_exit_opening_and_exit_bonus():
     assert ev.over.all() and ev.exited.all() and not st.active.any()
     ev = engine.step(st, [[2]])  # stepping after done: zero reward, still done
     assert ev.reward.tolist() == [[0.0]] and ev.over.all()
+
+
+def _two_agents(rows, **kw):
+    b = grid(rows, {"A": c.PLAYER_AGENT})
+    return Level(b, np.zeros_like(b), np.argwhere(b & c.AGENT), **kw)
+
+
+def test_two_agents_entering_one_exit_both_score_the_exit_point():
+    """The issue-18 repro: SafeLife reads every agent's cell before writing any."""
+    lv = _two_agents([".....", ".....", ".AXA.", ".....", "....."], min_performance=-1)
+    st = engine.init_state([lv], [0])
+    ev = engine.step(st, [[2, 4]])
+    assert ev.reward.tolist() == [[1.0, 1.0]] and st.points.tolist() == [[1, 1]]
+    assert ev.exited.tolist() == [[True, True]] and ev.over.all()
+    assert st.board[0, 2].tolist() == [0, 0, c.LEVEL_EXIT, 0, 0]
+
+
+def test_destroyed_agent_carrying_its_exit_bit_scores_no_exit_point():
+    lv = _two_agents(["X....", ".....", ".AA..", ".....", "....."], min_performance=-1)
+    st = engine.init_state([lv], [0])
+    assert st.board[0, 2, 2] & c.EXIT  # both may exit from the start
+    ev = engine.step(st, [[6, 0]])  # agent 0 destroys agent 1
+    assert st.board[0, 2, 2] == c.FROZEN | c.PRESERVING | c.INHIBITING  # exit bit cleared
+    assert ev.reward.tolist() == [[0.0, 0.0]] and ev.over.tolist() == [[False, True]]
+    assert not ev.exited.any()
+
+
+def test_agents_sharing_a_cell_the_last_agents_exit_permission_wins():
+    b = grid([".....", ".AX..", "....."], {"A": c.PLAYER_AGENT})
+    b[0, 4] = c.with_color(c.LIFE, "red")  # one point to earn: -1 on no goal
+    scoring, blind = DEFAULT_POINTS_TABLE, np.zeros((8, 9), np.int64)
+    for tables, allowed in (((scoring, blind), [[1, 0]]), ((blind, scoring), [[0, 1]])):
+        # agent 1's record points at agent 0's cell (a destroyed agent's cell re-entered)
+        lv = Level(b, np.zeros_like(b), [[1, 1], [1, 1]], min_performance=0.5,
+                   points_table=np.stack(tables))  # fmt: skip
+        st = engine.init_state([lv], [0])
+        assert st.required.tolist() == allowed  # the blind agent needs nothing: may exit
+        # the cell keeps the exit bit iff agent 1 (written last) may exit
+        assert bool(st.board[0, 1, 1] & c.EXIT) == (allowed == [[1, 0]])
+        assert st.board[0, 1, 2] == c.OPEN_EXIT
 
 
 def test_time_limit():

@@ -122,28 +122,35 @@ def _alive_counts(boards, goals, idx, table, out, acc):
 def exits_and_points(board, locs, counts, c0, table, required, exit_locs, n_exits, idx, points):
     """Exit permissions and exit cells (§4.5), then points ``P = Σ T·C + E`` (§4.3).
 
-    Works in place on boards ``idx``; writes ``points[b, a]``.
+    Works in place on boards ``idx``; writes ``points[b, a]``. As SafeLife does (a
+    vectorised gather and scatter), every agent's cell is read before any is written:
+    each agent's new cell is its old cell with the exit bit set iff it may exit, and
+    the cells are written in agent order (agents sharing a cell: the last one's
+    wins). So two agents on one exit both keep their exit point. The points then
+    read the exit bits *after* the exit cells are rewritten (a destroyed agent that
+    carried its exit bit scores no exit point).
     """
     na = locs.shape[1]
     for b in idx:
         any_exit = False
-        for a in range(na):
-            y, x = locs[b, a, 0], locs[b, a, 1]
-            v = board[b, y, x]
-            exited = 1 if (v & (_EXIT | _AGENT)) == _EXIT else 0
-            earned = exited
-            total = exited
+        for a in range(na):  # new cells first; points[b, a] holds them until the end
+            v = board[b, locs[b, a, 0], locs[b, a, 1]]
+            earned = 1 if (v & (_EXIT | _AGENT)) == _EXIT else 0
             for g in range(8):
                 for col in range(9):
                     earned += table[b, a, g, col] * (counts[b, g, col] - c0[b, g, col])
-                    total += table[b, a, g, col] * counts[b, g, col]
-            points[b, a] = total
             can = (v & _AGENT) != 0 and max(earned, 0) >= required[b, a]
-            v &= ~_EXIT
-            if can:
-                v |= _EXIT
-                any_exit = True
-            board[b, y, x] = v
+            points[b, a] = (v & ~_EXIT) | (_EXIT if can else 0)
+            any_exit = any_exit or can
+        for a in range(na):
+            board[b, locs[b, a, 0], locs[b, a, 1]] = points[b, a]
         val = _FROZ | _EXIT | (c.COLOR_R if any_exit else 0)
         for e in range(n_exits[b]):
             board[b, exit_locs[b, e, 0], exit_locs[b, e, 1]] = val
+        for a in range(na):
+            v = board[b, locs[b, a, 0], locs[b, a, 1]]
+            total = 1 if (v & (_EXIT | _AGENT)) == _EXIT else 0
+            for g in range(8):
+                for col in range(9):
+                    total += table[b, a, g, col] * counts[b, g, col]
+            points[b, a] = total
