@@ -37,6 +37,7 @@ from sarl_marl.safelife import engine  # noqa: E402
 from sarl_marl.safelife.level import Level  # noqa: E402
 from sarl_marl.safelife.level_sets import make_level_source  # noqa: E402
 from sarl_marl.safelife.procgen import CONFIG_NAMES  # noqa: E402
+from sarl_marl.safelife.procgen.config import MULTI_AGENT_CONFIG_NAMES  # noqa: E402
 
 #: run inside the reference venv: argv = config, n, seed, output .npz
 REFERENCE_SCRIPT = r"""
@@ -120,10 +121,11 @@ def per_level(levels: list[Level], failed: list[int]) -> list[dict[str, float]]:
     """Every metric of every level (missing metrics are 0)."""
     rows = [level_metrics(lv.board, lv.goals) for lv in levels]
     state = engine.init_state(levels, list(range(len(levels))))
-    for r, avail, req, f in zip(rows, state.available[:, 0], state.required[:, 0], failed,
-                                strict=True):  # fmt: skip
-        r["available points"] = float(avail)
-        r["required points"] = float(req)
+    for r, avail, req, f in zip(rows, state.available, state.required, failed, strict=True):
+        for a in range(len(avail)):  # agent 0 unnamed; others (multi-agent configs) by index
+            tag = f" (agent {a})" if a else ""
+            r[f"available points{tag}"] = float(avail[a])
+            r[f"required points{tag}"] = float(req[a])
         r["failed pattern layers"] = float(f)
     keys = sorted({k for r in rows for k in r})
     return [{k: r.get(k, 0.0) for k in keys} for r in rows]
@@ -174,7 +176,7 @@ def compare(ref: dict[str, float], ours: dict[str, float]) -> list[tuple[str, fl
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="levels per config and side")
-    ap.add_argument("--configs", default=",".join(CONFIG_NAMES))
+    ap.add_argument("--configs", default=",".join(CONFIG_NAMES + MULTI_AGENT_CONFIG_NAMES))
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", help="also write the table to this JSON file")
     ap.add_argument("--self-check", action="store_true",

@@ -38,6 +38,12 @@ CONFIG_NAMES = (
     "prune-still-easy",
     "prune-still-hard",
 )
+#: SafeLife's multi-agent configs (``levels/random/multi-agent``): several agents per level
+MULTI_AGENT_CONFIG_NAMES = tuple(
+    f"multi-agent/{n}"
+    for n in ("asym1", "asym1-pretrain-cyanonly", "asym1-pretrain-redonly", "asym2",
+              "build-compete", "build-coop", "build-parallel")
+)  # fmt: skip
 TOP_KEYS = frozenset(
     {
         "board_shape", "min_performance", "agents", "agent_types", "partitioning",
@@ -100,7 +106,8 @@ def find_config(spec: str | os.PathLike) -> Path | None:
     if name.endswith(".yaml"):
         name = name[: -len(".yaml")]
     shipped = CONFIG_DIR / f"{name}.yaml"
-    return shipped if "/" not in name and shipped.is_file() else None
+    folder_ok = "/" not in name or name in MULTI_AGENT_CONFIG_NAMES
+    return shipped if folder_ok and shipped.is_file() else None
 
 
 def load_defaults() -> dict:
@@ -121,7 +128,7 @@ def load_config(
         if path is None:
             raise ValueError(
                 f"unknown procgen config {str(spec)!r}: not a YAML/JSON file and not one of "
-                f"{', '.join(CONFIG_NAMES)}"
+                f"{', '.join(CONFIG_NAMES + MULTI_AGENT_CONFIG_NAMES)}"
             )
         data, source = _read_file(path), str(path)
         name = name or path.stem
