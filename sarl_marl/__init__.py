@@ -1,7 +1,8 @@
 """sarl_marl: an exact, batched SafeLife 1.2.2, its PettingZoo env and SARL co-training.
 
 ``import sarl_marl`` registers the envs (``sarl_marl._registration``): Gymnasium ids
-``sarl_marl/SafeLife-<task>-v0`` and the PettingZoo id ``sarl_marl/safelife_v0``, so
+``sarl_marl/SafeLife-<task>-v0`` and the PettingZoo ids ``sarl_marl/safelife_v0`` and
+``sarl_marl/safelife_shared_v0`` (SafeLife's multi-agent mode, agents on one board), so
 that ``gymnasium.make(...)`` and ``pettingzoo.make("parallel", ...)`` work after it.
 Registering imports neither torch nor the env modules; ``import sarl_marl.safelife``
 stays numpy + numba only.
@@ -10,10 +11,12 @@ Submodules and classes are imported on first use:
 
 * ``sarl_marl.safelife_v0``: the PettingZoo env module (``parallel_env()``, ``env()``,
   ``raw_env()``), as ``pettingzoo.butterfly.pistonball_v6`` is;
+  ``sarl_marl.safelife_shared_v0`` the same for the shared board;
 * ``sarl_marl.parallel_env`` is always the **module** :mod:`sarl_marl.parallel_env`
   (its factory function is ``sarl_marl.parallel_env.parallel_env``), whatever the
   import order;
-* ``SafeLifeParallelEnv``, ``SafeLifeVectorEnv``, ``SafeLifeGymEnv``;
+* ``SafeLifeParallelEnv``, ``SafeLifeVectorEnv``, ``SafeLifeGymEnv``,
+  ``SafeLifeSharedParallelEnv``, ``SafeLifeSharedVectorEnv``;
 * ``register_envs()``: register in both registries now (idempotent).
 """
 
@@ -29,8 +32,10 @@ _CLASSES = {
     "SafeLifeParallelEnv": "sarl_marl.parallel_env",
     "SafeLifeVectorEnv": "sarl_marl.vector",
     "SafeLifeGymEnv": "sarl_marl.gym_env",
+    "SafeLifeSharedParallelEnv": "sarl_marl.shared_env",
+    "SafeLifeSharedVectorEnv": "sarl_marl.shared_env",
 }
-_MODULES = ("parallel_env", "safelife_v0")
+_MODULES = ("parallel_env", "safelife_v0", "safelife_shared_v0")
 register_envs = _registration.register_envs
 
 __all__ = [*_CLASSES, *_MODULES, "register_envs", "__version__"]

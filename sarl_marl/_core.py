@@ -49,6 +49,29 @@ def env_seeds(seed, num_envs: int) -> list:
     return seeds
 
 
+def make_streams(task, seed, num_envs: int, deal, one_agent: bool = True) -> list[LevelStream]:
+    """The level streams of N envs: fixed levels are dealt (env ``n`` is env
+    ``deal[0] + n`` of ``deal[1]``, default N, envs), env ``n`` seeded as
+    :func:`env_seeds` says; levels checked by :func:`check_entries`."""
+    first, of = int(deal[0]), int(deal[1] or num_envs)
+    if not (0 <= first and first + num_envs <= of):
+        raise ValueError(f"deal must place {num_envs} envs among {of}, got {deal}")
+    entries = parse_levels(task)
+    check_entries(entries, one_agent)
+    return [LevelStream(dealt(entries, first + n, of), s)
+            for n, s in enumerate(env_seeds(seed, num_envs))]  # fmt: skip
+
+
+def draw_levels(streams, envs, seeds) -> tuple[np.ndarray, list]:
+    """The next ``(Level, SeedSequence)`` of the streams of ``envs`` (all by default),
+    each stream restarted from its seed in ``seeds`` first when given."""
+    envs = np.arange(len(streams)) if envs is None else np.asarray(envs, dtype=np.int64)
+    if seeds is not None:
+        for n, s in zip(envs, seeds, strict=True):
+            streams[n].reseed(s)
+    return envs, [streams[n].next() for n in envs]
+
+
 class Core:
     """Batched SafeLife env core. All arrays are ``(N, A, ...)`` views of ``(B, ...)``."""
 
@@ -73,16 +96,7 @@ class Core:
         self.remove_white_goals = bool(remove_white_goals)
         self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(**(shaping or {}))
         self._channels(rewards, baseline)
-        # fixed levels are dealt: env n is env deal[0] + n of deal[1] (default N) envs
-        first, of = int(deal[0]), int(deal[1] or self.N)
-        if not (0 <= first and first + self.N <= of):
-            raise ValueError(f"deal must place {self.N} envs among {of}, got {deal}")
-        entries = parse_levels(task)
-        check_entries(entries)
-        self.streams = [
-            LevelStream(dealt(entries, first + n, of), s)
-            for n, s in enumerate(env_seeds(seed, self.N))
-        ]
+        self.streams = make_streams(task, seed, self.N, deal)
         first = [st.next() for st in self.streams]
         self._check_levels([lv for lv, _ in first])
         self.state = engine.init_state(
@@ -211,16 +225,10 @@ class Core:
     def _check_levels(self, levels) -> None:
         for lv in levels:
             if len(lv.agent_locs) != 1:
-                raise ValueError(
-                    f"level {lv.name!r} has {len(lv.agent_locs)} in-game agents; every env-agent "
-                    "plays its own copy, so levels must hold exactly one agent"
-                )
+                raise one_agent_error(lv)
 
     def _new_episode(self) -> Episode:
-        b, z = self.B, np.zeros
-        period = int(self.shaping.movement_period)
-        return Episode(z(b, np.int64), z(b), z(b), np.full(b, _episodes.NOT_YET),
-                       z(b, np.int64), z((b, period, 2), np.int64))  # fmt: skip
+        return _episodes.new_episode(self.B, self.shaping.movement_period)
 
     # --- reset ----------------------------------------------------------------------
     def boards_of(self, envs: np.ndarray) -> np.ndarray:
@@ -228,11 +236,7 @@ class Core:
 
     def reset(self, envs=None, seeds=None) -> None:
         """Load the next level of each env in ``envs`` (all by default) on all its copies."""
-        envs = np.arange(self.N) if envs is None else np.asarray(envs, dtype=np.int64)
-        if seeds is not None:
-            for n, s in zip(envs, seeds, strict=True):
-                self.streams[n].reseed(s)
-        drawn = [self.streams[n].next() for n in envs]
+        envs, drawn = draw_levels(self.streams, envs, seeds)
         self._check_levels([lv for lv, _ in drawn])
         idx = self.boards_of(envs)
         levels = [lv for lv, _ in drawn for _ in range(self.A)]
@@ -263,12 +267,7 @@ class Core:
             st.required[idx] = np.maximum(req.astype(np.int64), 0)
         for base in self.baselines.values():
             base.reset_envs(st, envs, seqs)
-        ep.length[idx] = 0
-        ep.raw[idx] = 0.0
-        ep.ret[idx] = 0.0
-        ep.side_effect[idx] = _episodes.NOT_YET
-        ep.t[idx] = 0
-        ep.hist[idx] = st.agent_locs[idx, 0, None, :]
+        _episodes.reset_rows(ep, idx, st.agent_locs[idx, 0])
 
     # --- observation ------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
@@ -281,16 +280,11 @@ class Core:
 
     # --- step ---------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
-        arr = np.asarray(actions)
-        if arr.shape != (self.N, self.A):
-            raise ValueError(
-                f"actions must have shape (N, A) = {(self.N, self.A)}, got {arr.shape}"
-            )
-        if arr.dtype.kind not in "iu":
-            raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
-        if arr.size and (arr.min() < 0 or arr.max() >= NUM_ACTIONS):
-            raise ValueError(f"actions must be in 0..8, got values in [{arr.min()}, {arr.max()}]")
-        return arr.astype(np.int64).reshape(self.B, 1)
+        return check_actions(actions, (self.N, self.A)).reshape(self.B, 1)
+
+    def live(self) -> np.ndarray:
+        """``(N·A,)`` bool: env-agent ``n·A + a`` has not ended its episode yet."""
+        return self.state.active[:, 0]
 
     def step(self, actions):
         """One step of every env. Returns ``(obs, rewards, terminated, truncated, info)``.
@@ -328,15 +322,7 @@ class Core:
             "env_done": env_done,
             "episodes": self.episode_records(done_boards) if len(done_boards) else [],
         }
-        self.obs = self._observe()
-        done_envs = np.flatnonzero(env_done)
-        if len(done_envs):
-            if self.autoreset:
-                info["final_obs"] = self.obs.copy()
-                self.reset(done_envs)
-                self.obs = self._observe()
-            else:
-                self.over[done_envs] = True
+        observe_and_autoreset(self, np.flatnonzero(env_done), info)
         shape = (self.N, self.A)
         return (self.obs, rewards.reshape(shape), terminated.reshape(shape),
                 truncated.reshape(shape), info)  # fmt: skip
@@ -377,19 +363,57 @@ class Core:
         return _episodes.metrics(self.state, self.ep, boards, self.side_effects)
 
 
-def check_entries(entries) -> None:
-    """Every level of a level spec fits one batch: one agent, one board size.
+def observe_and_autoreset(core, done_envs: np.ndarray, info: dict) -> None:
+    """The end of a core's step: observe; then the envs ``done_envs`` that just ended
+    load their next level (autoreset; their last observation goes to
+    ``info["final_obs"]``) or are marked over until ``reset``."""
+    core.obs = core._observe()
+    if len(done_envs):
+        if core.autoreset:
+            info["final_obs"] = core.obs.copy()
+            core.reset(done_envs)
+            core.obs = core._observe()
+        else:
+            core.over[done_envs] = True
+
+
+def check_actions(actions, shape: tuple[int, int]) -> np.ndarray:
+    """``actions`` as an int64 array of ``shape`` (N, A), every value in 0..8."""
+    arr = np.asarray(actions)
+    if arr.shape != shape:
+        raise ValueError(f"actions must have shape (N, A) = {shape}, got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
+    if arr.size and (arr.min() < 0 or arr.max() >= NUM_ACTIONS):
+        raise ValueError(f"actions must be in 0..8, got values in [{arr.min()}, {arr.max()}]")
+    return arr.astype(np.int64)
+
+
+def one_agent_error(level) -> ValueError:
+    return ValueError(
+        f"level {level.name!r} has {len(level.agent_locs)} in-game agents; every env-agent "
+        "plays its own copy, so levels must hold exactly one agent (for SafeLife's "
+        "multi-agent levels use parallel_env(..., shared_board=True))"
+    )
+
+
+def check_entries(entries, one_agent: bool = True) -> None:
+    """Every level of a level spec fits one batch: one board size, and one in-game agent
+    (``one_agent``) or else one agent count.
 
     Checked when an env is built, so that a list of mixed sizes fails at once rather
     than at the reset that reaches the odd level.
     """
-    shapes = {}
+    shapes, counts = {}, set()
     for e in entries:
         if e.level is not None:
-            if len(e.level.agent_locs) != 1:
+            if one_agent and len(e.level.agent_locs) != 1:
+                raise one_agent_error(e.level)
+            counts.add(len(e.level.agent_locs))
+            if len(counts) > 1:
                 raise ValueError(
-                    f"level {e.level.name!r} has {len(e.level.agent_locs)} in-game agents; every "
-                    "env-agent plays its own copy, so levels must hold exactly one agent"
+                    f"levels must all hold one number of agents, got {sorted(counts)} "
+                    f"(level {e.level.name!r} has {len(e.level.agent_locs)})"
                 )
             shapes.setdefault(tuple(e.level.shape), f"level {e.level.name!r}")
             continue

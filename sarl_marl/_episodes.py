@@ -55,6 +55,24 @@ class Episode:
     extra: dict = field(default_factory=dict)
 
 
+def new_episode(rows: int, period: int = 1) -> Episode:
+    """Bookkeeping for ``rows`` episode rows (``period``: the movement penalty's)."""
+    z = np.zeros
+    return Episode(z(rows, np.int64), z(rows), z(rows), np.full(rows, NOT_YET),
+                   z(rows, np.int64), z((rows, int(period), 2), np.int64))  # fmt: skip
+
+
+def reset_rows(ep: Episode, rows: np.ndarray, locs: np.ndarray) -> None:
+    """Start the episodes of ``rows`` afresh; ``locs`` ``(len(rows), 2)``: where each agent
+    starts (the movement penalty's history)."""
+    ep.length[rows] = 0
+    ep.raw[rows] = 0.0
+    ep.ret[rows] = 0.0
+    ep.side_effect[rows] = NOT_YET
+    ep.t[rows] = 0
+    ep.hist[rows] = locs[:, None, :]
+
+
 def shape_task_rewards(sh: Shaping, st, ep: Episode, idx, out, events, active) -> None:
     """Movement penalty and exit bonus on the task rows ``idx`` of ``out`` (in place)."""
     ep.t[idx] += 1
@@ -72,31 +90,37 @@ def shape_task_rewards(sh: Shaping, st, ep: Episode, idx, out, events, active) -
         out[idx] += np.float32(sh.exit_bonus) * done * total
 
 
-def episodic_side_effects(st, ep: Episode, idx: np.ndarray, level_seeds) -> None:
+def episodic_side_effects(st, ep: Episode, idx: np.ndarray, level_seeds, per_board: int = 1):
     """SafeLife's normalised episodic score of the boards ``idx`` (just finished).
 
     Seeded from each level's seed, so the score is reproducible (the reference uses
-    its unseeded global generator, quirk Q8).
+    its unseeded global generator, quirk Q8). The score of board ``b`` goes to the
+    episode rows ``b·per_board … b·per_board + per_board − 1``: its one row when every
+    env-agent has its own board, all its agents' rows on a shared board.
     """
     rngs = [np.random.default_rng(rg.derived_seed(s, rg.SIDE_EFFECT_KEY)) for s in level_seeds]
     scores = side_effects_mod.side_effect_scores(
         st.initial_board[idx], st.board[idx], st.num_steps[idx], st.spawn_prob[idx], rng=rngs
     )
     for b, sc in zip(idx, scores, strict=True):
-        ep.side_effect[b] = side_effects_mod.normalized_side_effect(sc)
+        b = int(b) * per_board
+        ep.side_effect[b : b + per_board] = side_effects_mod.normalized_side_effect(sc)
 
 
-def metrics(st, ep: Episode, boards, side_effects: bool) -> list[dict]:
-    """Each board's episode so far; final at its agent's last step (the module's keys).
+def metrics(st, ep: Episode, rows, side_effects: bool, per_board: int = 1) -> list[dict]:
+    """Each episode row's episode so far; final at its agent's last step (the module's
+    keys). Row ``r`` is in-game agent ``r % per_board`` of board ``r // per_board``
+    (``per_board`` 1: one board per env-agent; A: A agents sharing each board).
 
     ``side_effect`` and ``score`` are there only with ``side_effects`` on, and are
-    :data:`NOT_YET` until the episodic side effect is computed at the agent's end.
+    :data:`NOT_YET` until the episodic side effect is computed.
     """
-    idx = np.asarray(boards, dtype=np.int64)
-    cells = st.board[idx, st.agent_locs[idx, 0, 0], st.agent_locs[idx, 0, 1]]
+    idx = np.asarray(rows, dtype=np.int64)
+    b, a = np.divmod(idx, per_board)
+    cells = st.board[b, st.agent_locs[b, a, 0], st.agent_locs[b, a, 1]]
     exited = ((cells & (c.EXIT | c.AGENT)) == c.EXIT).tolist()  # as GameState.has_exited
     cols = zip(ep.length[idx].tolist(), ep.raw[idx].tolist(), ep.ret[idx].tolist(), exited,
-               (st.available[idx, 0] + 1.0).tolist(), st.required[idx, 0].tolist(),
+               (st.available[b, a] + 1.0).tolist(), st.required[b, a].tolist(),
                ep.side_effect[idx].tolist(), strict=True)  # fmt: skip
     out = []
     for length, raw, ret, success, possible, needed, se in cols:
@@ -116,9 +140,11 @@ def metrics(st, ep: Episode, boards, side_effects: bool) -> list[dict]:
     return out
 
 
-def episode_records(st, ep: Episode, agents, boards, side_effects: bool) -> list[dict]:
-    """The final :func:`metrics` of ``boards`` (board ``n·A + a``), with ``env`` and ``agent``."""
+def episode_records(st, ep: Episode, agents, rows, side_effects: bool,
+                    per_board: int = 1) -> list[dict]:  # fmt: skip
+    """The final :func:`metrics` of episode ``rows`` (row ``n·A + a``: env ``n``, agent
+    ``agents[a]``), with ``env`` and ``agent``."""
     num = len(agents)
-    rows = metrics(st, ep, boards, side_effects)
-    return [{"env": int(b) // num, "agent": agents[int(b) % num], **row}
-            for b, row in zip(boards, rows, strict=True)]  # fmt: skip
+    out = metrics(st, ep, rows, side_effects, per_board)
+    return [{"env": int(r) // num, "agent": agents[int(r) % num], **row}
+            for r, row in zip(rows, out, strict=True)]  # fmt: skip

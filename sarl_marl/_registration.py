@@ -18,6 +18,8 @@ import sys
 
 #: PettingZoo id of the ParallelEnv / AEC env.
 PETTINGZOO_ID = "sarl_marl/safelife_v0"
+#: PettingZoo id of SafeLife's own multi-agent mode (several agents on one board).
+PETTINGZOO_SHARED_ID = "sarl_marl/safelife_shared_v0"
 
 #: SafeLife's tasks (the v1.0 benchmark families): Gymnasium ids
 #: ``sarl_marl/SafeLife-<task>-v0``.
@@ -45,15 +47,18 @@ def register_gymnasium() -> None:
 
 
 def register_pettingzoo() -> None:
-    """Register ``sarl_marl/safelife_v0`` as a parallel and an AEC env (idempotent)."""
+    """Register ``sarl_marl/safelife_v0`` and ``sarl_marl/safelife_shared_v0`` as parallel
+    and AEC envs (idempotent)."""
     from pettingzoo.env_registry import registration as reg
     from pettingzoo.env_registry.exceptions import PettingZooRegistryError
 
-    for kind, entry in (("parallel", "parallel_env"), ("aec", "env")):
-        try:
-            reg.spec(kind, PETTINGZOO_ID)  # the registry normalises ids (safelife-v0)
-        except PettingZooRegistryError:
-            reg.register(kind, PETTINGZOO_ID, entry_point=f"sarl_marl.safelife_v0:{entry}")
+    for env_id, module in ((PETTINGZOO_ID, "safelife_v0"),
+                           (PETTINGZOO_SHARED_ID, "safelife_shared_v0")):  # fmt: skip
+        for kind, entry in (("parallel", "parallel_env"), ("aec", "env")):
+            try:
+                reg.spec(kind, env_id)  # the registry normalises ids (safelife-v0)
+            except PettingZooRegistryError:
+                reg.register(kind, env_id, entry_point=f"sarl_marl.{module}:{entry}")
 
 
 def register_envs() -> None:

@@ -1,4 +1,5 @@
-"""Side-by-side pictures of one env's level copies (one per env-agent).
+"""Pictures of one env: its level copies side by side (one per env-agent), or the one
+board its agents share (:func:`render_shared`).
 
 A live agent's copy is headed by its step, reward and return. A finished agent's
 copy (its board runs on under no-ops) is headed by how it ended (``exited``,
@@ -17,18 +18,21 @@ from .safelife import render as _r
 _GAP = 6  # pixels between RGB copies
 
 
-def _label(core, b: int, name: str) -> str:
+def _label(core, b: int, name: str, row: int | None = None, slot: int = 0) -> str:
+    """The score line of in-game agent ``slot`` of board ``b`` (episode row ``row``,
+    default ``b``)."""
     ep, st = core.ep, core.state
-    score = f"reward {ep.raw[b]:g}  return {ep.ret[b]:.2f}"
-    if st.active[b, 0]:
+    row = b if row is None else row
+    score = f"reward {ep.raw[row]:g}  return {ep.ret[row]:.2f}"
+    if st.active[b, slot]:
         return f"{name}: step {int(st.num_steps[b])}  {score}"
-    if st.has_exited()[b, 0]:
+    if st.has_exited()[b, slot]:
         how = "exited"
-    elif not st.agent_alive()[b, 0]:
+    elif not st.agent_alive()[b, slot]:
         how = "destroyed"
     else:
         how = "time up"
-    return f"{name}: {how} after {int(ep.length[b])} steps  {score}"
+    return f"{name}: {how} after {int(ep.length[row])} steps  {score}"
 
 
 def ansi_copies(core, env: int) -> str:
@@ -67,14 +71,27 @@ def rgb_copies(core, env: int) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-def render_copies(core, env: int, mode: str):
-    """``"ansi"``: text; ``"rgb_array"``: a frame; ``"human"``: the text written to
+def render_shared(core, env: int, mode: str):
+    """Env ``env``'s one board, shared by its agents: ``"ansi"`` text headed by every
+    agent's score line, an ``"rgb_array"`` frame, or (``"human"``) the text written to
     stdout (returns None)."""
     if mode == "rgb_array":
-        return rgb_copies(core, env)
-    text = ansi_copies(core, env)
+        return _r.render_rgb(core.state, env)
+    heads = [_label(core, env, name, env * core.A + a, a) for a, name in enumerate(core.agents)]
+    return _emit("\n".join(heads) + "\n" + _r.render_ansi(core.state, env), mode)
+
+
+def _emit(text: str, mode: str):
     if mode == "ansi":
         return text
     sys.stdout.write(text)
     sys.stdout.flush()
     return None
+
+
+def render_copies(core, env: int, mode: str):
+    """``"ansi"``: text; ``"rgb_array"``: a frame; ``"human"``: the text written to
+    stdout (returns None)."""
+    if mode == "rgb_array":
+        return rgb_copies(core, env)
+    return _emit(ansi_copies(core, env), mode)

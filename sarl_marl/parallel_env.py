@@ -3,7 +3,9 @@
 No game rules live here: :mod:`sarl_marl._core` (with N = 1) holds them, which is why
 :class:`sarl_marl.vector.SafeLifeVectorEnv` equals N of these step for step. The
 PettingZoo factories ``parallel_env``, ``raw_env`` (the unwrapped AEC env) and ``env``
-(the AEC env) are also :mod:`sarl_marl.safelife_v0`, the registered module.
+(the AEC env) are also :mod:`sarl_marl.safelife_v0`, the registered module; with
+``shared_board=True`` they make SafeLife's own multi-agent mode
+(:mod:`sarl_marl.shared_env`), whose plumbing :class:`SafeLifeAdapter` is shared.
 """
 
 from __future__ import annotations
@@ -20,10 +22,120 @@ from .safelife.engine import DEFAULT_TIME_LIMIT
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 from .vector import RENDER_MODES, check_render_mode, make_spaces
 
-__all__ = ["SafeLifeParallelEnv", "env", "parallel_env", "raw_env"]
+__all__ = ["SafeLifeAdapter", "SafeLifeParallelEnv", "env", "parallel_env", "raw_env"]
 
 
-class SafeLifeParallelEnv(ParallelEnv):
+class SafeLifeAdapter(ParallelEnv):
+    """The dict <-> array plumbing of this package's ParallelEnvs, over a core with N = 1
+    whose row ``a`` is agent ``a`` (:class:`SafeLifeParallelEnv`, and
+    :class:`sarl_marl.shared_env.SafeLifeSharedParallelEnv`): spaces, ``reset``,
+    ``step``, infos, rendering and checkpoints. Subclasses build ``self._core`` and call
+    :meth:`_setup`."""
+
+    _core = None  # the core, built by the subclass
+
+    def _setup(self, task, seed, view_shape, channels, render_mode) -> None:
+        self.task = task
+        self.render_mode = render_mode
+        self.possible_agents = list(self._core.agents)
+        self.agents = list(self.possible_agents)
+        spaces = {a: make_spaces(view_shape, channels) for a in self.possible_agents}
+        self.observation_spaces = {a: obs for a, (obs, _) in spaces.items()}
+        self.action_spaces = {a: act for a, (_, act) in spaces.items()}
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.np_random = np.random.default_rng(root_seed(seed))
+
+    # --- spaces ---------------------------------------------------------------------------
+    def observation_space(self, agent):
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self.action_spaces[agent]
+
+    # --- API -----------------------------------------------------------------------------
+    def reset(self, seed=None, options: dict | None = None):
+        """Next level of the stream (``seed`` restarts the stream). Returns ``(obs, infos)``."""
+        _check_seed(seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        self._core.reset(None, None if seed is None else [seed])
+        if seed is not None:
+            self.np_random = np.random.default_rng(root_seed(seed))
+        obs = self._core.obs = self._core._observe()
+        self.agents = list(self.possible_agents)
+        self._human()
+        return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, self._infos(self.agents)
+
+    def _infos(self, names) -> dict:
+        rows = self._core.metrics([self._index[a] for a in names])
+        return dict(zip(names, rows, strict=True))
+
+    def _actions(self, actions) -> np.ndarray:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
+        unknown = [k for k in actions if k not in self._index]
+        if unknown:
+            raise ValueError(
+                f"unknown agents in actions: {unknown}; agents are {self.possible_agents}"
+            )
+        if not self.agents:
+            raise ValueError("the episode is over (no live agents); call reset()")
+        arr = np.zeros((1, len(self.possible_agents)), np.int64)
+        for a in self.agents:  # actions of agents that already ended are ignored
+            if a not in actions:
+                raise ValueError(f"actions has no entry for live agent {a!r}")
+            arr[0, self._index[a]] = _as_action(actions[a], a)
+        return arr
+
+    def step(self, actions: dict):
+        """One step of the live agents. Returns ``(obs, rewards, terminations,
+        truncations, infos)``, each a dict over the agents that were live for it."""
+        arr = self._actions(actions)
+        obs, rew, term, trunc, _ = self._core.step(arr)
+        names = self.agents
+        idx = [self._index[a] for a in names]
+        out_obs = {a: obs[0, i].copy() for a, i in zip(names, idx, strict=True)}
+        rewards = {a: float(rew[0, i]) for a, i in zip(names, idx, strict=True)}
+        terms = {a: bool(term[0, i]) for a, i in zip(names, idx, strict=True)}
+        truncs = {a: bool(trunc[0, i]) for a, i in zip(names, idx, strict=True)}
+        infos = self._infos(names)
+        self.agents = [a for a in names if not (terms[a] or truncs[a])]
+        self._human()
+        return out_obs, rewards, terms, truncs, infos
+
+    def render(self):
+        """ANSI text, an RGB frame, or (``"human"``) the text written to stdout and None,
+        per ``render_mode`` (see :meth:`_draw`)."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; nothing to draw")
+            return None
+        return self._draw(self.render_mode)
+
+    def _human(self) -> None:
+        if self.render_mode == "human":
+            self.render()
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def state_dict(self) -> dict:
+        """The full env state as plain data (arrays, numbers, lists, dicts): no pickle."""
+        return {**self._core.state_dict(), "np_random": serial.generator_state(self.np_random)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict` into an env built with the same arguments
+        (``agents`` too: the agents whose copies are still live)."""
+        if not isinstance(state, dict) or "np_random" not in state:
+            raise ValueError("env state: malformed (no 'np_random')")
+        self._core.load_state_dict(state)
+        self.np_random = serial.generator_from(state["np_random"])
+        live = self._core.live()
+        self.agents = [a for a in self.possible_agents if live[self._index[a]]]
+
+
+class SafeLifeParallelEnv(SafeLifeAdapter):
     """SafeLife 1.2.2 with a **task** agent and a **safe** agent, each on its own copy.
 
     **Agents.** ``possible_agents == ["task", "safe"]`` by default; any list of distinct
@@ -31,7 +143,8 @@ class SafeLifeParallelEnv(ParallelEnv):
     gets its own copy of the same level: the same initial board and the same dynamics
     seed (each copy has its own generator built from the level's ``SeedSequence``). The
     copies then diverge through each agent's own actions. Levels must hold one in-game
-    agent.
+    agent (SafeLife's multi-agent levels, several agents on one board, are
+    ``parallel_env(..., shared_board=True)``: :mod:`sarl_marl.shared_env`).
 
     **Spaces.** Observation: ``Box(0, 1, (25, 25, 15), uint8)`` by default, the
     egocentric view of SafeLife's training setup (``view_shape`` and ``channels`` follow
@@ -136,117 +249,24 @@ class SafeLifeParallelEnv(ParallelEnv):
             time_limit=resolve_time_limit(time_limit, max_cycles),
             side_effects=side_effects, autoreset=False, deal=deal,
         )  # fmt: skip
-        self.task = task
-        self.render_mode = render_mode
-        self.possible_agents = list(self._core.agents)
-        self.agents = list(self.possible_agents)
-        spaces = {a: make_spaces(view_shape, channels) for a in self.possible_agents}
-        self.observation_spaces = {a: obs for a, (obs, _) in spaces.items()}
-        self.action_spaces = {a: act for a, (_, act) in spaces.items()}
+        self._setup(task, seed, view_shape, channels, render_mode)
         st = self._core.state
         self.state_space = make_state_space(len(self.possible_agents), st.board.shape[1:])
-        self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self.np_random = np.random.default_rng(root_seed(seed))
-
-    # --- spaces ---------------------------------------------------------------------------
-    def observation_space(self, agent):
-        return self.observation_spaces[agent]
-
-    def action_space(self, agent):
-        return self.action_spaces[agent]
-
-    # --- API -----------------------------------------------------------------------------
-    def reset(self, seed=None, options: dict | None = None):
-        """Next level of the stream (``seed`` restarts the stream). Returns ``(obs, infos)``."""
-        _check_seed(seed)
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
-        self._core.reset(None, None if seed is None else [seed])
-        if seed is not None:
-            self.np_random = np.random.default_rng(root_seed(seed))
-        obs = self._core.obs = self._core._observe()
-        self.agents = list(self.possible_agents)
-        self._human()
-        return {a: obs[0, i].copy() for i, a in enumerate(self.agents)}, self._infos(self.agents)
-
-    def _infos(self, names) -> dict:
-        rows = self._core.metrics([self._index[a] for a in names])
-        return dict(zip(names, rows, strict=True))
-
-    def _actions(self, actions) -> np.ndarray:
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
-        unknown = [k for k in actions if k not in self._index]
-        if unknown:
-            raise ValueError(
-                f"unknown agents in actions: {unknown}; agents are {self.possible_agents}"
-            )
-        if not self.agents:
-            raise ValueError("the episode is over (no live agents); call reset()")
-        arr = np.zeros((1, len(self.possible_agents)), np.int64)
-        for a in self.agents:  # actions of agents that already ended are ignored
-            if a not in actions:
-                raise ValueError(f"actions has no entry for live agent {a!r}")
-            arr[0, self._index[a]] = _as_action(actions[a], a)
-        return arr
-
-    def step(self, actions: dict):
-        """One step of the live agents. Returns ``(obs, rewards, terminations,
-        truncations, infos)``, each a dict over the agents that were live for it."""
-        arr = self._actions(actions)
-        obs, rew, term, trunc, _ = self._core.step(arr)
-        names = self.agents
-        idx = [self._index[a] for a in names]
-        out_obs = {a: obs[0, i].copy() for a, i in zip(names, idx, strict=True)}
-        rewards = {a: float(rew[0, i]) for a, i in zip(names, idx, strict=True)}
-        terms = {a: bool(term[0, i]) for a, i in zip(names, idx, strict=True)}
-        truncs = {a: bool(trunc[0, i]) for a, i in zip(names, idx, strict=True)}
-        infos = self._infos(names)
-        self.agents = [a for a in names if not (terms[a] or truncs[a])]
-        self._human()
-        return out_obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
         """Global state: ``(A, H, W)`` uint16, every agent's copy of the board (a finished
         agent's copy too: it runs on under no-ops until the reset)."""
         return self._core.state.board.copy()
 
-    def render(self):
-        """The copies side by side: ANSI text, an RGB frame, or (``"human"``) the text
-        written to stdout and None, per ``render_mode``."""
+    def _draw(self, mode: str):
+        """The copies side by side (finished agents' copies faded)."""
         from ._render import render_copies
 
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn("render() called without a render_mode; nothing to draw")
-            return None
-        return render_copies(self._core, 0, self.render_mode)
-
-    def _human(self) -> None:
-        if self.render_mode == "human":
-            self.render()
-
-    def close(self) -> None:
-        """Nothing to release."""
+        return render_copies(self._core, 0, mode)
 
     def set_shaping(self, **values) -> None:
         """Change shaping options between steps (for schedules); see ``Core.set_shaping``."""
         self._core.set_shaping(**values)
-
-    def state_dict(self) -> dict:
-        """The full env state as plain data (arrays, numbers, lists, dicts): no pickle."""
-        return {**self._core.state_dict(), "np_random": serial.generator_state(self.np_random)}
-
-    def load_state_dict(self, state: dict) -> None:
-        """Restore :meth:`state_dict` into an env built with the same arguments
-        (``agents`` too: the agents whose copies are still live)."""
-        if not isinstance(state, dict) or "np_random" not in state:
-            raise ValueError("env state: malformed (no 'np_random')")
-        self._core.load_state_dict(state)
-        self.np_random = serial.generator_from(state["np_random"])
-        live = self._core.state.active[:, 0]
-        self.agents = [a for a in self.possible_agents if live[self._index[a]]]
 
     @property
     def game_state(self):
@@ -290,13 +310,24 @@ def _check_seed(seed) -> None:
         raise ValueError(f"seed must be None, an int or a SeedSequence, got {seed!r}")
 
 
-def parallel_env(**kwargs) -> SafeLifeParallelEnv:
-    """PettingZoo's factory: ``parallel_env(task="prune-still", ...)``, the ParallelEnv."""
+def parallel_env(shared_board: bool = False, **kwargs) -> SafeLifeAdapter:
+    """PettingZoo's factory: ``parallel_env(task="prune-still", ...)``, the ParallelEnv
+    (agents ``task`` and ``safe``, each on its own copy). ``shared_board=True`` gives
+    SafeLife's own multi-agent mode instead, the in-game agents of a multi-agent level
+    on one board: :class:`sarl_marl.shared_env.SafeLifeSharedParallelEnv` (its
+    arguments; default task ``multi-agent/asym1``)."""
+    if not isinstance(shared_board, bool | np.bool_):
+        raise ValueError(f"shared_board must be True or False, got {shared_board!r}")
+    if shared_board:
+        from .shared_env import SafeLifeSharedParallelEnv
+
+        return SafeLifeSharedParallelEnv(**kwargs)
     return SafeLifeParallelEnv(**kwargs)
 
 
 def raw_env(**kwargs):
-    """The unwrapped AEC env (PettingZoo's ``parallel_to_aec_wrapper`` of the ParallelEnv)."""
+    """The unwrapped AEC env (PettingZoo's ``parallel_to_aec_wrapper`` of the ParallelEnv;
+    ``shared_board=True`` as for :func:`parallel_env`)."""
     from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
     return parallel_to_aec_wrapper(parallel_env(**kwargs))

@@ -116,6 +116,10 @@ class SafeLifeVectorEnv:
             view_shape=view_shape, channels=channels, time_limit=time_limit,
             side_effects=side_effects, autoreset=autoreset,
         )  # fmt: skip
+        self._setup(task, view_shape, channels, render_mode, copy)
+
+    def _setup(self, task, view_shape, channels, render_mode, copy) -> None:
+        """Spaces and settings over ``self._core`` (also for the shared-board vector env)."""
         self.task = task
         self.render_mode = render_mode
         self.copy = bool(copy)
@@ -171,17 +175,21 @@ class SafeLifeVectorEnv:
         return st.board.reshape(self.num_envs, self.num_agents, *st.board.shape[1:]).copy()
 
     def render(self, env: int = 0):
-        """Env ``env``'s copies side by side: text (``"ansi"``), a frame (``"rgb_array"``)
-        or the text written to stdout (``"human"``, returns None; not drawn by step)."""
-        from ._render import render_copies
-
+        """Env ``env``'s copies side by side (on a shared board: its one board): text
+        (``"ansi"``), a frame (``"rgb_array"``) or the text written to stdout
+        (``"human"``, returns None; not drawn by step)."""
         if self.render_mode is None:
             raise ValueError(
                 "render() needs render_mode='human', 'ansi' or 'rgb_array' at construction"
             )
         if not 0 <= env < self.num_envs:
             raise ValueError(f"env must be in 0..{self.num_envs - 1}, got {env}")
-        return render_copies(self._core, env, self.render_mode)
+        return self._draw(env, self.render_mode)
+
+    def _draw(self, env: int, mode: str):
+        from ._render import render_copies
+
+        return render_copies(self._core, env, mode)
 
     def close(self) -> None:
         """Nothing to release (no subprocesses, no files)."""
