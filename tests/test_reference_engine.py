@@ -88,11 +88,11 @@ def _puzzle_cases(puzzles_dir) -> list[dict]:
     return cases
 
 
-def _two_agent_level(levels_dir, folder):
-    """prune-spawn level 0 with a second agent on a free 3×3 patch, new file format."""
+def _two_agent_level(levels_dir, folder, family="prune-spawn"):
+    """``family`` level 0 with a second agent on a free 3×3 patch, new file format."""
     from sarl_marl.safelife.level import Level, load_levels, save_level
 
-    lv = load_levels(levels_dir / "prune-spawn.npz")[0]
+    lv = load_levels(levels_dir / f"{family}.npz")[0]
     board = lv.board.copy()
     y0, x0 = (int(v) for v in lv.agent_locs[0])
     free = [
@@ -105,7 +105,7 @@ def _two_agent_level(levels_dir, folder):
     board[y1, x1] = board[y0, x0]
     two = Level(board, lv.goals.copy(), np.array([[y0, x0], [y1, x1]]), ("agent0", "agent1"),
                 lv.spawn_prob, lv.min_performance, None, lv.class_name, "two-agents")  # fmt: skip
-    return save_level(two, folder / "two-agents.npz")
+    return save_level(two, folder / f"two-agents-{family}.npz")
 
 
 def _agentless_level(levels_dir, folder):

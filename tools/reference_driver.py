@@ -18,7 +18,9 @@ Request (JSON)::
        "actions": [[2], [3], ...],                    # env mode: (T, A) or (T,) ints
        "steps": 500,                                  # board mode: number of updates
        "view_shape": [25, 25], "output_channels": [0, 1, ...] | null,
-       "time_limit": 1000, "remove_white_goals": true}]}
+       "time_limit": 1000, "remove_white_goals": true,
+       "noop_when_done": false,                       # env mode: actions of done agents -> 0
+       "side_effects": false}]}                       # env mode: score them at the end
 
 Output: one ``.npz`` (written atomically) with, for each case ``name``:
 
@@ -27,12 +29,18 @@ Output: one ``.npz`` (written atomically) with, for each case ``name``:
   words when ``output_channels`` is null), ``name/reward`` (T, A) f32,
   ``name/done`` (T, A) bool, ``name/times_up`` (T,) bool, ``name/available`` and
   ``name/required`` (A,) i64 (at load), ``name/class_name`` (str).
+  With ``side_effects``: ``name/se_names`` (K,) str and ``name/se_values`` (K, 2) f64,
+  the env's ``info["episode"]["side_effects"]`` of the first step where every agent is
+  done (``name/se_step``; -1 and no scores when that never happens).
 * board mode: ``name/board``, ``name/goals`` (n+1, H, W) u16: repeated calls of the
   game's own board update (board, then goals, with the game's RNG), no actions.
 
 The env runs with ``single_agent=False`` (per-agent arrays) and side-effect scoring
-off. After every reset the agent locations are made C-contiguous (the modern-numpy
-defect of old-format levels, see ``shared/tools/safelife-reference.sh``).
+off unless a case asks for it. ``noop_when_done`` plays SafeLife's training loop's rule
+(levels/training spec §4.7): an agent whose ``done`` was set at an earlier step gets
+action 0 from then on (``done`` itself is not sticky in SafeLife: it is recomputed from
+the board every step). After every reset the agent locations are made C-contiguous (the
+modern-numpy defect of old-format levels, see ``shared/tools/safelife-reference.sh``).
 """
 
 from __future__ import annotations
@@ -111,7 +119,7 @@ def _make_env(case: dict, game: SafeLifeGame) -> SafeLifeEnv:
         view_shape=tuple(int(v) for v in case.get("view_shape", (15, 15))),
         output_channels=None if channels is None else tuple(int(c) for c in channels),
         remove_white_goals=bool(case.get("remove_white_goals", True)),
-        should_calculate_side_effects=False,
+        should_calculate_side_effects=bool(case.get("side_effects", False)),
     )
 
 
@@ -128,8 +136,15 @@ def run_env_case(case: dict) -> dict[str, np.ndarray]:
     boards, goals, locs, obses = [game.board.copy()], [game.goals.copy()], [], [obs.copy()]
     locs.append(np.array(game.agent_locs, dtype=np.int64).reshape(n_agents, 2))
     rewards, dones, times_up = [], [], []
-    for a in acts:
+    was_done = np.zeros(max(n_agents, 1), bool)
+    scores = None
+    for t, a in enumerate(acts):
+        if case.get("noop_when_done", False):
+            a = np.where(was_done, 0, a)
         obs, reward, done, info = env.step(a[:n_agents] if n_agents else a)
+        was_done |= np.asarray(done, dtype=bool).reshape(-1)
+        if scores is None and "side_effects" in info["episode"]:
+            scores = (t, info["episode"]["side_effects"])
         boards.append(game.board.copy())
         goals.append(game.goals.copy())
         locs.append(np.array(game.agent_locs, dtype=np.int64).reshape(n_agents, 2))
@@ -138,7 +153,9 @@ def run_env_case(case: dict) -> dict[str, np.ndarray]:
         dones.append(np.asarray(done, dtype=bool).reshape(-1))
         times_up.append(bool(info["times_up"]))
     t = len(acts)
+    out = _side_effect_arrays(scores) if case.get("side_effects", False) else {}
     return {
+        **out,
         "board": np.array(boards, dtype=np.uint16),
         "goals": np.array(goals, dtype=np.uint16),
         "agent_locs": np.array(locs, dtype=np.int64).reshape(t + 1, n_agents, 2),
@@ -150,6 +167,18 @@ def run_env_case(case: dict) -> dict[str, np.ndarray]:
         "required": np.asarray(game.required_points(), dtype=np.int64).reshape(-1),
         "class_name": np.array(type(game).__name__),
     }
+
+
+def _side_effect_arrays(scores) -> dict[str, np.ndarray]:
+    """``(step, {name: [effect, inaction]})`` (or None) as plain arrays."""
+    if scores is None:
+        return {"se_step": np.array(-1), "se_names": np.array([], dtype=str),
+                "se_values": np.zeros((0, 2))}  # fmt: skip
+    step, table = scores
+    names = sorted(table)
+    values = np.array([np.asarray(table[k], dtype=np.float64).reshape(2) for k in names])
+    return {"se_step": np.array(step), "se_names": np.array(names, dtype=str),
+            "se_values": values.reshape(len(names), 2)}  # fmt: skip
 
 
 def run_board_case(case: dict) -> dict[str, np.ndarray]:
