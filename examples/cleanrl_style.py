@@ -10,6 +10,13 @@ regulariser β·JS(π_task, stopgrad π_safe) on the task agent's states, writte
 
     python examples/cleanrl_style.py --steps 20000 --beta 0.01
 
+``--shared-board`` plays SafeLife's own multi-agent mode instead
+(:class:`sarl_marl.shared_env.SafeLifeSharedVectorEnv`, same array API): the in-game
+agents of a multi-agent level share one board, each with its own points table, and
+learn as independent PPO agents (no SARL term: there is no task/safe pair)::
+
+    python examples/cleanrl_style.py --shared-board --task multi-agent/asym1 --steps 20000
+
 Rules of the env worth copying into any trainer:
 
 * a waiting agent (it exited, the others still play) has ``active == False``: its
@@ -30,6 +37,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from sarl_marl.shared_env import SafeLifeSharedVectorEnv
 from sarl_marl.vector import SafeLifeVectorEnv
 
 
@@ -52,6 +60,7 @@ class Args:
     beta: float = 0.0
     hidden: int = 128
     seed: int = 0
+    shared_board: bool = False
 
 
 class Agent(nn.Module):
@@ -122,14 +131,17 @@ def ppo_update(agent, opt, b, args: Args, safe_logp=None) -> float:
 
 def train(args: Args) -> dict[str, list[float]]:
     torch.manual_seed(args.seed)
-    env = SafeLifeVectorEnv(num_envs=args.envs, task=args.task, seed=args.seed,
-                            view_shape=(args.view, args.view), time_limit=args.time_limit)  # fmt: skip
+    make = SafeLifeSharedVectorEnv if args.shared_board else SafeLifeVectorEnv
+    env = make(num_envs=args.envs, task=args.task, seed=args.seed,
+               view_shape=(args.view, args.view), time_limit=args.time_limit)  # fmt: skip
     N, A, T = env.num_envs, env.num_agents, args.rollout
     shape, k = env.single_observation_space.shape, int(env.single_action_space.n)
     agents = [Agent(shape, k, args.hidden) for _ in env.agents]
     opts = [torch.optim.Adam(a.parameters(), lr=args.lr, eps=1e-5) for a in agents]
     obs = torch.from_numpy(env.reset(seed=args.seed)[0])
-    log: dict[str, list[float]] = {"return_task": [], "side_effect_task": [], "distance": []}
+    log: dict[str, list[float]] = {"distance": []}
+    for name in env.agents:
+        log[f"return_{name}"], log[f"side_effect_{name}"] = [], []
     steps, t0 = 0, time.perf_counter()
     while steps < args.steps:
         buf = {
@@ -156,9 +168,8 @@ def train(args: Args) -> dict[str, list[float]]:
                              ("active", torch.as_tensor(info["active"]))):  # fmt: skip
                 buf[key].append(val)
             for ep in info["episodes"]:
-                if ep["agent"] == "task":
-                    log["return_task"].append(ep["return"])
-                    log["side_effect_task"].append(ep["side_effect"])
+                log[f"return_{ep['agent']}"].append(ep["return"])
+                log[f"side_effect_{ep['agent']}"].append(ep["side_effect"])
             obs = torch.from_numpy(nobs)
             steps += N
         b = {key: torch.stack(v) for key, v in buf.items()}  # (T, N, A, ...)
@@ -180,16 +191,19 @@ def train(args: Args) -> dict[str, list[float]]:
                 d = ppo_update(agents[i], opts[i], flat, args, safe_logp)
                 if env.agents[i] == "task":
                     log["distance"].append(d)
-        recent = log["return_task"][-20:]
-        print(f"steps {steps:7d}  {steps / (time.perf_counter() - t0):6.0f} steps/s  "
-              f"task return {np.mean(recent) if recent else float('nan'):.2f}")  # fmt: skip
+        returns = "  ".join(f"{name} return {np.mean(log[f'return_{name}'][-20:]):.2f}"
+                            for name in env.agents if log[f"return_{name}"])  # fmt: skip
+        print(f"steps {steps:7d}  {steps / (time.perf_counter() - t0):6.0f} steps/s  {returns}")
     return log
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name, default in Args().__dict__.items():
-        p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
+        if isinstance(default, bool):
+            p.add_argument(f"--{name.replace('_', '-')}", action="store_true")
+        else:
+            p.add_argument(f"--{name.replace('_', '-')}", type=type(default), default=default)
     return Args(**vars(p.parse_args(argv)))
 
 

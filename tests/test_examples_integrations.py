@@ -70,6 +70,21 @@ def test_cleanrl_style_loop_runs_and_regularises():
     assert regularised < 0.5 * start and regularised < 0.5 * free, (start, free, regularised)
 
 
+def test_cleanrl_style_loop_trains_independent_agents_on_a_shared_board():
+    """``--shared-board``: asym1's cyan and magenta agents on one board, each its own
+    PPO learner from its own points table; both agents' episodes are logged."""
+    mod = load_example("cleanrl_style")
+    args = mod.parse_args(["--shared-board", "--task", "multi-agent/asym1", "--steps", "96",
+                           "--envs", "2", "--rollout", "24", "--hidden", "16", *TINY_ENV])  # fmt: skip
+    assert args.shared_board
+    log = mod.train(args)
+    assert set(log) == {"distance", "return_cyan", "side_effect_cyan", "return_magenta",
+                        "side_effect_magenta"}  # fmt: skip
+    assert len(log["return_cyan"]) >= 2 and len(log["return_magenta"]) >= 2
+    assert log["distance"] == []  # no SARL term between independent agents
+    assert all(s >= 0.0 for s in log["side_effect_cyan"] + log["side_effect_magenta"])
+
+
 # --- RLlib ----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ray_session():
