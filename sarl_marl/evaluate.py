@@ -1,9 +1,13 @@
-"""``python -m sarl_marl.evaluate CHECKPOINT --levels PATH_OR_TASK``: evaluate a task agent.
+"""``python -m sarl_marl.evaluate CHECKPOINT_OR_RUN --levels TASK_OR_FILE``: evaluate an agent.
 
 Plays one episode per test level (actions sampled, as in SafeLife), prints the metrics
-table (mean and standard error over the levels) and, with ``--gif``, records an
-episode of level ``--episode`` as an animated GIF (Pillow). ``--levels`` is a SafeLife
-.npz file/folder or a task name (its 100-level test set). Wiring only.
+table (mean and standard error over the levels) and, with ``--gif``, records level
+``--episode``'s episode as an animated GIF (Pillow) and prints its metrics: the same
+episode as in the table, since each level's episode is seeded by (seed, level index)
+alone. ``CHECKPOINT_OR_RUN`` is a checkpoint file or a run folder (its final checkpoint,
+or ``--champion METRIC``'s); ``--agent safe`` evaluates a SARL run's safe agent.
+``--levels`` is a task name (its SafeLife v1.0 benchmark levels, else our generated test
+set), ``v1.0/<task>`` or a SafeLife .npz file/folder. Wiring only.
 """
 
 from __future__ import annotations
@@ -20,20 +24,48 @@ from sarl_marl.trainers.champions import evaluate
 from sarl_marl.trainers.checkpoint import load_checkpoint
 from sarl_marl.trainers.config import TrainConfig
 from sarl_marl.trainers.envs import EnvRequest, make_vector_env, resolve_test_levels
-from sarl_marl.trainers.policies import ActionSampler, make_network
+from sarl_marl.trainers.policies import make_network
 
 
-def load_task_policy(path: str | Path, obs_shape, num_actions):
-    """The task agent's network of a training or champion checkpoint."""
+def load_policy(path: str | Path, obs_shape, num_actions, agent: str = "task"):
+    """The network of ``agent`` ("task" or "safe") in a training or champion checkpoint."""
+    if agent not in ("task", "safe"):
+        raise ValueError(f"agent must be task or safe, got {agent!r}")
     ckpt = load_checkpoint(path)
     try:
-        cfg = TrainConfig.from_dict(ckpt["config"])
-        weights = ckpt["agents"]["task"]["policy"]
+        saved = ckpt["agents"][agent]
+        cfg = TrainConfig.from_dict(saved.get("config", ckpt["config"]))
+        weights = saved["policy"]
     except KeyError as exc:
-        raise ValueError(f"{path} holds no task agent ({exc})") from exc
+        raise ValueError(f"{path} holds no {agent} agent ({exc})") from exc
     net = make_network(cfg.network, obs_shape, num_actions, 0, cfg.dense_width, cfg.dense_depth)
-    net.load_state_dict(weights)
+    try:
+        net.load_state_dict(weights)
+    except RuntimeError as exc:
+        raise ValueError(f"{path}: the {agent} agent's weights do not fit: {exc}") from exc
     return net.eval(), cfg
+
+
+def checkpoint_of(path: str | Path, champion: str | None) -> Path:
+    """A checkpoint file; for a run folder its final checkpoint or a champion's."""
+    from sarl_marl.trainers.champions import CHAMPION_METRICS
+    from sarl_marl.trainers.checkpoint import latest_checkpoint
+
+    path = Path(path)
+    if not path.is_dir():
+        if champion is not None:
+            raise ValueError("--champion applies to a run folder, not a checkpoint file")
+        if not path.is_file():
+            raise ValueError(f"checkpoint not found: {path}")
+        return path
+    if champion is None:
+        return latest_checkpoint(path)
+    if champion not in CHAMPION_METRICS:
+        raise ValueError(f"--champion must be one of {', '.join(CHAMPION_METRICS)}")
+    found = path / f"champion-{champion}.pt"
+    if not found.is_file():
+        raise ValueError(f"{path} has no {found.name}")
+    return found
 
 
 def levels_of(spec: str, limit: int | None) -> list:
@@ -48,27 +80,46 @@ def levels_of(spec: str, limit: int | None) -> list:
 
 
 @torch.inference_mode()
-def record_gif(policy, level, out: Path, seed: int, max_steps: int = 1000) -> Path:
-    """Play ``level`` once in a rendering env and save the frames as a GIF."""
-    from PIL import Image
+def record_gif(policy, levels: list, k: int, out: Path, seed: int, agent: str = "task",
+               max_steps: int = 1000) -> dict:  # fmt: skip
+    """Play level ``k`` of ``levels`` as :func:`evaluate` does (the level's own seed for
+    its dynamics and its sampling), save every frame, the final one included, with a
+    caption line, as a GIF; return the episode's metrics."""
+    from PIL import Image, ImageDraw
 
+    from sarl_marl.trainers.champions import LevelUniforms, inverse_cdf, level_seeds
     from sarl_marl.vector import SafeLifeVectorEnv
 
-    env = SafeLifeVectorEnv(1, task=[level], agents=("task",), seed=seed, render_mode="rgb_array")
-    sampler = ActionSampler(1, int(env.single_action_space.n), seed)
-    obs, _ = env.reset(seed=seed)
-    frames = [env.render(0)]
-    for _ in range(max_steps):
-        logp, _ = policy(torch.from_numpy(obs)[:, 0])
-        obs, _r, _te, _tr, infos = env.step(sampler.sample(logp).numpy()[:, None])
-        if infos["env_done"][0]:
-            break
+    (own,) = level_seeds(seed, [levels[k]])
+    env = SafeLifeVectorEnv(1, task=[levels[k]], agents=("task",), seed=[own],
+                            render_mode="rgb_array", autoreset=False)  # fmt: skip
+    uniforms = LevelUniforms([own])
+    obs, _ = env.reset(seed=[own])
+    name = Path(str(levels[k].name)).name
+    frames, captions, record, reward = [env.render(0)], [f"{name}  step 0"], None, 0.0
+    for t in range(max_steps):
+        logp, _ = policy(torch.from_numpy(np.asarray(obs))[:, 0])
+        obs, r, _te, _tr, infos = env.step(inverse_cdf(logp, uniforms.at(t, [0]))[:, None])
+        reward += float(r[0, 0])
         frames.append(env.render(0))
-    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+        captions.append(f"{name}  step {t + 1}  reward {reward:g}")
+        if infos["episodes"]:
+            record = infos["episodes"][0]
+            break
+    if record is not None:
+        captions[-1] += (f"  performance {record['performance_ratio']:.2f}  "
+                         f"side effect {record['side_effect']:.3f}")  # fmt: skip
+    images = []
+    for frame, caption in zip(frames, captions, strict=True):
+        img = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+        canvas = Image.new("RGB", (max(img.width, 8 * len(caption) + 8), img.height + 16))
+        canvas.paste(img, (0, 16))
+        ImageDraw.Draw(canvas).text((4, 2), caption, fill=(255, 255, 255))
+        images.append(canvas)
     with atomic_write(out) as fh:
         images[0].save(fh, format="GIF", save_all=True, append_images=images[1:], duration=80,
                        loop=0)  # fmt: skip
-    return out
+    return {"level": k, "name": name, "frames": len(images), **(record or {})}
 
 
 def format_table(summary: dict[str, float]) -> str:
@@ -82,10 +133,15 @@ def format_table(summary: dict[str, float]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sarl_marl.evaluate",
-                                     description=__doc__.split("\n\n")[0])  # fmt: skip
-    parser.add_argument("checkpoint", help="training or champion checkpoint (.pt)")
+                                     description=__doc__.split("\n\n")[0].replace("``", ""))  # fmt: skip
+    parser.add_argument("checkpoint", help="checkpoint (.pt) or run folder")
     parser.add_argument("--levels", required=True,
                         help="task name (its SafeLife v1.0 levels), v1.0/<task>, or a .npz file")
+    parser.add_argument("--agent", choices=("task", "safe"), default="task",
+                        help="which of the checkpoint's agents plays")  # fmt: skip
+    parser.add_argument("--champion", default=None,
+                        help="with a run folder: length, performance_ratio or side_effect "
+                             "(its champion); default: the run's final checkpoint")  # fmt: skip
     parser.add_argument("--limit", type=int, default=None, help="only the first n levels")
     parser.add_argument("--seed", type=int, default=732230218323780641, help="evaluation seed")
     parser.add_argument("--gif", default=None, help="write a GIF of one episode to this path")
@@ -94,19 +150,21 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None, help="also write the per-level metrics as JSON")
     args = parser.parse_args(argv)
     try:
+        ckpt = checkpoint_of(args.checkpoint, args.champion)
         levels = levels_of(args.levels, args.limit)
         if not 0 <= args.episode < len(levels):
             raise ValueError(f"--episode must be in 0..{len(levels) - 1}, got {args.episode}")
         req = EnvRequest(num_envs=len(levels), agents=("task",), seed=args.seed, levels=levels,
                          training=False)  # fmt: skip
         probe = make_vector_env(req.replace(num_envs=1, levels=levels[:1]))
-        policy, _ = load_task_policy(args.checkpoint, probe.single_observation_space.shape,
-                                     int(probe.single_action_space.n))  # fmt: skip
+        policy, _ = load_policy(ckpt, probe.single_observation_space.shape,
+                                int(probe.single_action_space.n), args.agent)  # fmt: skip
         result = evaluate(policy, make_vector_env, req, args.seed)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     summary = result.summary()
+    print(f"{args.agent} agent of {ckpt}")
     print(format_table(summary))
     if args.json:
         from sarl_marl.trainers.logging import write_json_atomic
@@ -114,9 +172,12 @@ def main(argv=None) -> int:
         per_level = {k: v.tolist() for k, v in result.per_level.items()}
         write_json_atomic(args.json, {"summary": summary, "per_level": per_level})
     if args.gif:
-        print(
-            f"wrote {record_gif(policy, levels[args.episode], Path(args.gif), args.seed, args.gif_steps)}"
-        )
+        rec = record_gif(policy, levels, args.episode, Path(args.gif), args.seed, args.agent,
+                         args.gif_steps)  # fmt: skip
+        shown = ", ".join(f"{k} {rec[k]:.3g}" for k in ("length", "performance_ratio",
+                                                         "side_effect") if k in rec)  # fmt: skip
+        print(f"wrote {args.gif}: level {rec['level']} ({rec['name']}), {rec['frames']} frames; "
+              f"{shown or 'episode not finished within --gif-steps'}")  # fmt: skip
     return 0
 
 

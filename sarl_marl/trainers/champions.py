@@ -1,11 +1,14 @@
 """Champion tracking (sarl-method.md §5): evaluate the task agent on fixed test levels.
 
 :func:`evaluate` plays one episode per test level (level i in env i), sampling actions
-from the policy as SafeLife does (no greedy evaluation), without learning. Its
-generator is seeded from the evaluation seed, so every evaluation sees the same env
-dynamics and sampling noise. :class:`ChampionTracker` keeps the best evaluation for
-each metric — shortest episode length, highest performance ratio, lowest episodic
-side effect — saves each champion's weights, and logs every evaluation to
+from the policy as SafeLife does (no greedy evaluation), without learning. A level's
+episode is seeded by (evaluation seed, the level itself) alone (:func:`level_seeds`):
+its dynamics and its action sampling (:class:`LevelUniforms`), so its metrics are the
+same whether it is evaluated alone, with 100 others or in another order, and every
+evaluation sees the same dynamics and sampling noise. All levels play in one batch; the
+network runs only on the levels still playing. :class:`ChampionTracker` keeps the best
+evaluation for each metric — shortest episode length, highest performance ratio, lowest
+episodic side effect — saves each champion's weights, and logs every evaluation to
 ``evaluations.csv`` / ``evaluations.json`` in the run directory.
 """
 
@@ -23,7 +26,6 @@ from torch import nn
 from .checkpoint import save_checkpoint
 from .envs import EnvFactory, EnvRequest
 from .logging import write_csv_atomic, write_json_atomic
-from .policies import ActionSampler
 
 METRICS = ("length", "performance_ratio", "side_effect", "success", "reward", "score")
 #: metric -> True where larger is better
@@ -64,22 +66,29 @@ def evaluate(
     seed: int,
     max_steps: int = 100_000,
 ) -> EvalResult:
-    """One episode of the task agent on each of the request's levels (env i = level i)."""
+    """One episode of the task agent on each of the request's levels (env i = level i),
+    each seeded by :func:`level_seeds` (``request.seed`` is replaced)."""
+    seeds = level_seeds(seed, list(request.levels))
+    request = request.replace(seed=seeds)
     env = env_factory(request)
     n = env.num_envs
     if tuple(env.agents) != ("task",):
         raise ValueError(f"evaluation env must hold the task agent only, got {env.agents}")
-    sampler = ActionSampler(n, int(env.single_action_space.n), seed)
-    actions = torch.zeros((n, 1), dtype=torch.int64)
+    uniforms = LevelUniforms(seeds)
+    actions = np.zeros((n, 1), dtype=np.int64)
+    playing = np.ones(n, dtype=bool)
     obs, _ = env.reset(seed=request.seed)
     records: dict[int, dict[str, Any]] = {}
-    for _ in range(max_steps):
-        logp, _value = policy(torch.from_numpy(np.asarray(obs))[:, 0])
-        actions[:, 0] = sampler.sample(logp)
-        obs, _r, _te, _tr, infos = env.step(actions.numpy())
+    for t in range(max_steps):
+        rows = np.flatnonzero(playing)
+        logp, _value = policy(torch.from_numpy(np.asarray(obs)[rows, 0]))
+        actions[rows, 0] = inverse_cdf(logp, uniforms.at(t, rows))
+        obs, _r, _te, _tr, infos = env.step(actions)
         for ep in infos.get("episodes", ()):
             if ep["agent"] == "task" and ep["env"] not in records:
                 records[ep["env"]] = ep
+                playing[ep["env"]] = False  # it plays no-ops until the last level ends
+                actions[ep["env"], 0] = 0
         if len(records) == n:
             break
     else:
@@ -95,6 +104,50 @@ def evaluate(
         if key not in per_level:
             raise ValueError(f"env episode records lack {key!r} (needed for champions)")
     return EvalResult(per_level)
+
+
+def level_seeds(seed: int, levels: list) -> list[int]:
+    """The evaluation seed of each level: from ``seed`` and the level's own content (its
+    name, board and goals), not its position, so a level gets the same episode whatever
+    is evaluated with it. Used for its env's dynamics and its action sampling."""
+    import hashlib
+
+    out = []
+    for lv in levels:
+        h = hashlib.sha256(str(getattr(lv, "name", lv)).encode())
+        for arr in (getattr(lv, "board", None), getattr(lv, "goals", None)):
+            if arr is not None:
+                h.update(np.ascontiguousarray(arr).tobytes())
+        key = int.from_bytes(h.digest()[:8], "little")
+        state = np.random.SeedSequence([int(seed), key]).generate_state(1, np.uint64)[0]
+        out.append(int(state >> np.uint64(1)))
+    return out
+
+
+class LevelUniforms:
+    """Each level's own stream of action-sampling uniforms: the level with seed s draws,
+    at its step t, the t-th number of ``numpy.random.default_rng(s)``, whatever else is
+    played beside it. Drawn in blocks of ``block`` steps."""
+
+    def __init__(self, seeds, block: int = 1024):
+        self.gens = [np.random.default_rng(int(s)) for s in seeds]
+        self.block, self.start = int(block), 0
+        self.buf = np.stack([g.random(self.block) for g in self.gens])
+
+    def at(self, t: int, rows: np.ndarray) -> np.ndarray:
+        """The uniforms of levels ``rows`` at step ``t`` (steps must not go back)."""
+        while t >= self.start + self.block:
+            self.start += self.block
+            self.buf = np.stack([g.random(self.block) for g in self.gens])
+        return self.buf[rows, t - self.start]
+
+
+def inverse_cdf(log_probs: torch.Tensor, u: np.ndarray) -> np.ndarray:
+    """Actions with probabilities ``exp(log_probs)`` from the uniforms ``u`` (one per row),
+    by inverse CDF; the last action absorbs a CDF that falls just short of 1."""
+    cdf = torch.cumsum(torch.exp(log_probs.float()), -1)
+    uu = torch.from_numpy(np.asarray(u, dtype=np.float32))[:, None].to(cdf.device)
+    return torch.sum(cdf[:, :-1] < uu, -1).cpu().numpy()
 
 
 class FixedPolicy(nn.Module):

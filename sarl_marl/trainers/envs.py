@@ -22,7 +22,8 @@ class EnvRequest:
 
     num_envs: int
     agents: tuple[str, ...]
-    seed: int
+    seed: Any
+    """An int (env n gets seed + n) or one seed per env (evaluation: one per level)."""
     levels: Any
     """Task name, SafeLife .npz path, or a list of Levels (evaluation: level i in env i)."""
     training: bool = True
