@@ -62,3 +62,14 @@ def test_resume_refuses_options_that_change_the_run(tmp_path):
     with pytest.raises(ValueError, match="is not the checkpoint of the run in"):
         Run.resume(str(tmp_path / "r"), {}, fake_factory, LEVELS)
     assert r.out == tmp_path / "r"
+
+
+def test_tensorboard_holds_the_runs_hyperparameters(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    r = Run.create(cfg(out=str(tmp_path / "r"), tensorboard=True), fake_factory, LEVELS)
+    r.train()
+    ea = EventAccumulator(str(tmp_path / "r" / "tensorboard"))
+    ea.Reload()
+    assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
+    assert "hparam/champion_performance_ratio" in ea.Tags()["scalars"]

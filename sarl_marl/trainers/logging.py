@@ -70,6 +70,21 @@ class MetricsLogger:
             for key, value in metrics.items():
                 self._tb.add_scalar(f"{prefix}{key}", float(value), int(step))
 
+    def hparams(self, config: dict[str, Any], metrics: dict[str, float]) -> None:
+        """The run's settings and outcome in TensorBoard's HParams tab (same run folder),
+        so runs can be compared by their settings there."""
+        if self._tb is None:
+            return
+        from torch.utils.tensorboard.summary import hparams
+
+        plain = {k: v if isinstance(v, bool | int | float | str) else str(v)
+                 for k, v in config.items()}  # fmt: skip
+        writer = self._tb._get_file_writer()
+        for summary in hparams(plain, metrics):
+            writer.add_summary(summary)
+        for key, value in metrics.items():
+            self._tb.add_scalar(key, float(value))
+
     def flush(self) -> None:
         write_csv_atomic(self.path, self.rows)
         if self._tb is not None:

@@ -291,6 +291,11 @@ class Run:
         if final is None or final["step"] != self.trainer.env_steps:
             final = self.evaluate().summary()
         self.checkpoint()
+        outcome = {f"hparam/final_{k}": final[k] for k in ("length", "performance_ratio",
+                                                            "side_effect") if k in final}  # fmt: skip
+        for metric, best in self.champions.best.items():
+            outcome[f"hparam/champion_{metric}"] = best[metric]
+        self.logger.hparams(self.cfg.to_dict(), outcome)
         self.logger.close()
         from sarl_marl.plot import plot_runs
 
