@@ -15,7 +15,17 @@ import dataclasses
 import json
 import sys
 
-from sarl_marl.trainers.config import METHODS, TrainConfig, field_docs, field_type, load_config_file
+from sarl_marl.trainers.config import (
+    DEVICES,
+    METHODS,
+    PRECISIONS,
+    TrainConfig,
+    field_docs,
+    field_type,
+    load_config_file,
+)
+
+CHOICES = {"method": METHODS, "precision": PRECISIONS, "device": DEVICES}
 
 
 def _bool(text: str) -> bool:
@@ -50,8 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
         parse = _bool if kind is bool else kind
         kwargs = dict(type=_optional(parse) if optional else parse, default=argparse.SUPPRESS,
                       help=f"{docs.get(f.name, '')} (default: {f.default})")  # fmt: skip
-        if f.name == "method":
-            kwargs["choices"] = METHODS
+        if f.name in CHOICES:
+            kwargs["choices"] = CHOICES[f.name]
         parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, **kwargs)
     return parser
 

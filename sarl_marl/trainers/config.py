@@ -25,6 +25,8 @@ from typing import Any
 
 METHODS = ("ppo", "baseline", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
 DISTANCE_OF_METHOD = {"sarl-js": "js", "sarl-wd": "wd", "sarl-kl": "kl", "sarl-tv": "tv"}
+PRECISIONS = ("fp32", "bf16")
+DEVICES = ("cpu", "cuda", "auto")
 
 
 @dataclass
@@ -57,11 +59,19 @@ class TrainConfig:
     resume: str | None = None
     """Checkpoint file (or run directory: its newest checkpoint) to resume from."""
     threads: int = 1
-    """torch intra-op threads (1 is fastest on a shared 2-core machine: the env and the
-    network alternate, and extra threads spin against other processes)."""
+    """torch intra-op threads of each worker thread (1 is fastest on a shared 2-core
+    machine: the env and the network alternate, and extra threads spin against other
+    processes)."""
     parallel_updates: bool = True
     """Run the task and safe agents' PPO updates at the same time, in two threads of one
     intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
+    precision: str = "fp32"
+    """Network arithmetic: fp32, or bf16 (bfloat16 autocast for forward and backward,
+    float32 weights, optimiser state, heads, losses and advantages; see
+    sarl_marl.trainers.precision)."""
+    device: str = "cpu"
+    """Where the networks, their updates and inference run: cpu, cuda, or auto (cuda when
+    torch sees a GPU). The env always runs on the CPU."""
 
     # --- evaluation and champions --------------------------------------------------
     test_levels: str | None = None
@@ -193,6 +203,8 @@ class TrainConfig:
         _check_choice("advantage", self.advantage, ("safelife", "gae"))
         _check_choice("truncation", self.truncation, ("terminal", "bootstrap"))
         _check_choice("kl_direction", self.kl_direction, ("task-safe", "safe-task"))
+        _check_choice("precision", self.precision, PRECISIONS)
+        _check_choice("device", self.device, DEVICES)
         for name in ("steps", "envs", "steps_per_env", "epochs", "num_minibatches"):
             _check_positive(name, getattr(self, name), integer=True)
         for name in ("eval_every", "log_every", "checkpoint_every", "keep_checkpoints"):

@@ -9,6 +9,11 @@ The default ``safelife-cnn`` is SafeLife's network (safelife-levels-training.md 
 conv 5×5/2 ×32, conv 3×3/2 ×64, conv 3×3/1 ×64 (ReLU, no padding), ``dense_depth``
 dense layers of ``dense_width`` (ReLU), a softmax policy head and a value head.
 Framework-default initialisation, no normalisation layers.
+
+Precision: the network computes in float32, or in bfloat16 inside
+``torch.autocast(..., dtype=torch.bfloat16)`` (see :mod:`.precision`); its two heads
+and the log-softmax always run in float32 on float32 weights, so log-probabilities,
+ratios and values keep float32 resolution.
 """
 
 from __future__ import annotations
@@ -17,7 +22,11 @@ from collections.abc import Callable
 from typing import Protocol
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
+
+from .conv import conv_nhwc
+from .precision import compute_dtype
 
 
 class ActorCritic(Protocol):
@@ -57,10 +66,37 @@ class SafeLifeCNN(nn.Module):
         self.value_head = nn.Linear(width, 1)
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
-        # SafeLife transposes (H, W, C) -> (C, W, H); same for square views.
-        x = obs.permute(0, 3, 2, 1).float()
-        hidden = self.dense(self.conv(x))
-        return torch.log_softmax(self.policy_head(hidden), -1), self.value_head(hidden)[:, 0]
+        """(log-probs (B, K), value (B,)) in float32 for a (B, H, W, C) batch.
+
+        SafeLife convolves the transposed view (C, W, H). The same layer with its kernel
+        transposed convolves (C, H, W), which is the (B, H, W, C) batch itself read
+        channels-last: no copy of the input. On the CPU the first layer is oneDNN's
+        convolution and the others :func:`conv_nhwc`; elsewhere all are ``conv2d``.
+        """
+        x = obs.to(compute_dtype(obs.device.type))
+        first, *rest = [m for m in self.conv if isinstance(m, nn.Conv2d)]
+        h = F.relu(F.conv2d(x.permute(0, 3, 1, 2), first.weight.transpose(2, 3), first.bias,
+                            first.stride))  # fmt: skip
+        if h.device.type == "cpu":
+            h = h.permute(0, 2, 3, 1)
+            for layer in rest:
+                h = F.relu(conv_nhwc(h, layer.weight.transpose(2, 3), layer.bias, layer.stride[0]))
+            flat = h.permute(0, 3, 2, 1).flatten(1)
+        else:
+            for layer in rest:
+                h = F.relu(F.conv2d(h, layer.weight.transpose(2, 3), layer.bias, layer.stride))
+            flat = h.transpose(2, 3).flatten(1)
+        return self._heads(self.dense(flat))
+
+    def forward_reference(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """The same function written plainly (SafeLife's transpose, then the layers)."""
+        x = obs.permute(0, 3, 2, 1).to(compute_dtype(obs.device.type))
+        return self._heads(self.dense(self.conv(x)))
+
+    def _heads(self, hidden: Tensor) -> tuple[Tensor, Tensor]:
+        with torch.autocast(hidden.device.type, enabled=False):
+            h = hidden.float()
+            return torch.log_softmax(self.policy_head(h), -1), self.value_head(h)[:, 0]
 
 
 NetworkBuilder = Callable[..., nn.Module]
@@ -100,14 +136,15 @@ register_network("safelife-cnn", SafeLifeCNN)
 class ActionSampler:
     """Samples actions from (B, K) probabilities by inverse CDF with its own generator.
 
-    Buffers are allocated once for batch size ``batch``; :meth:`sample` writes into them.
+    Buffers are allocated once for batch size ``batch`` on ``device`` (the generator
+    too); :meth:`sample` writes into them.
     """
 
-    def __init__(self, batch: int, num_actions: int, seed: int):
-        self.generator = torch.Generator().manual_seed(seed)
-        self._u = torch.empty(batch, 1)
-        self._cdf = torch.empty(batch, num_actions)
-        self._out = torch.empty(batch, dtype=torch.int64)
+    def __init__(self, batch: int, num_actions: int, seed: int, device="cpu"):
+        self.generator = torch.Generator(device).manual_seed(seed)
+        self._u = torch.empty(batch, 1, device=device)
+        self._cdf = torch.empty(batch, num_actions, device=device)
+        self._out = torch.empty(batch, dtype=torch.int64, device=device)
 
     def sample(self, log_probs: Tensor) -> Tensor:
         """Sample one action per row; returns a view of an internal buffer."""

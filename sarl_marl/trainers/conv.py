@@ -1,0 +1,97 @@
+"""Convolution as one matrix product on (B, H, W, C) tensors, with its own backward.
+
+For the small layers of SafeLife's CNN (5×5 and 3×3 maps, 32–64 channels, batches of
+16–100) oneDNN's convolution backward runs several times slower than the same work
+written as matrix products: on an AMX core, conv 3×3 64→64 on a 5×5 map at batch 64
+takes about 1.1 ms forward+backward, and about 0.35 ms as ``im2col`` + ``addmm`` with
+the weight gradient ``gᵀ·cols`` and the input gradient ``g·W`` scattered back by one
+``index_add_`` (``benchmarks/train.py`` measures the whole network both ways).
+
+:func:`conv_nhwc` computes ``F.conv2d(x.permute(0, 3, 1, 2), weight, bias, stride)``
+(no padding, no dilation) with its output in (B, H', W', C') order, for inputs and
+outputs that stay channels-last from layer to layer. It works in the input's dtype
+(float32, or bfloat16 under autocast, whatever the weight's dtype): the weight and
+bias are cast to it, products accumulate in float32 inside the matrix unit, the bias
+gradient is summed in float32 (or the input's wider dtype), and so is the input
+gradient, rounded once at the end. Gradients come back in the dtype of the tensor they belong to.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import torch
+from torch import Tensor
+
+
+def _out_size(size: int, kernel: int, stride: int) -> int:
+    return (size - kernel) // stride + 1
+
+
+def _patches(x: Tensor, kh: int, kw: int, stride: int) -> Tensor:
+    """(B, H', W', kh, kw, C) view of every receptive field of a contiguous (B, H, W, C)."""
+    b, h, w, c = x.shape
+    sb, sh, sw, sc = x.stride()
+    ho, wo = _out_size(h, kh, stride), _out_size(w, kw, stride)
+    return x.as_strided((b, ho, wo, kh, kw, c), (sb, sh * stride, sw * stride, sh, sw, sc))
+
+
+@lru_cache(maxsize=64)
+def _scatter_index(h: int, w: int, kh: int, kw: int, stride: int, device: str) -> Tensor:
+    """Input pixel (row-major over H×W) of each (out pixel, kernel offset) pair."""
+    rows = torch.arange(_out_size(h, kh, stride)) * stride
+    cols = torch.arange(_out_size(w, kw, stride)) * stride
+    r = rows[:, None, None, None] + torch.arange(kh)[None, None, :, None]
+    c = cols[None, :, None, None] + torch.arange(kw)[None, None, None, :]
+    return (r * w + c).reshape(-1).to(device)
+
+
+class _MatmulConv(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> Tensor:
+        with torch.autocast(x.device.type, enabled=False):  # the input's dtype decides
+            return _MatmulConv._forward(ctx, x.contiguous(), weight, bias, stride)
+
+    @staticmethod
+    def _forward(ctx, x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> Tensor:
+        b, h, w, c = x.shape
+        co, ci, kh, kw = weight.shape
+        if ci != c:
+            raise ValueError(f"conv_nhwc: input has {c} channels, weight expects {ci}")
+        ho, wo = _out_size(h, kh, stride), _out_size(w, kw, stride)
+        wm = weight.permute(2, 3, 1, 0).reshape(kh * kw * ci, co).to(x.dtype)
+        cols = _patches(x, kh, kw, stride).reshape(b * ho * wo, kh * kw * ci)
+        out = torch.addmm(bias.to(x.dtype), cols, wm)
+        ctx.save_for_backward(cols, wm)
+        ctx.meta = (x.shape, x.dtype, weight.shape, weight.dtype, bias.dtype, stride)
+        return out.view(b, ho, wo, co)
+
+    @staticmethod
+    def backward(ctx, grad: Tensor):
+        cols, wm = ctx.saved_tensors
+        (b, h, w, c), x_dtype, (co, ci, kh, kw), w_dtype, b_dtype, stride = ctx.meta
+        g = grad.reshape(-1, co).to(cols.dtype)
+        acc = torch.promote_types(cols.dtype, torch.float32)  # sums in float32 or wider
+        gx = gw = gb = None
+        if ctx.needs_input_grad[1]:
+            gw = (g.t() @ cols).view(co, kh, kw, ci).permute(0, 3, 1, 2)
+            gw = gw.to(w_dtype, memory_format=torch.contiguous_format)
+        if ctx.needs_input_grad[2]:
+            gb = g.sum(0, dtype=acc).to(b_dtype)
+        if ctx.needs_input_grad[0]:
+            gcols = (g @ wm.t()).view(b, -1, c).to(acc)
+            index = _scatter_index(h, w, kh, kw, stride, str(g.device))
+            gx = torch.zeros(b, h * w, c, dtype=acc, device=g.device).index_add_(1, index, gcols)
+            gx = gx.view(b, h, w, c).to(x_dtype)
+        return gx, gw, gb, None
+
+
+def conv_nhwc(x: Tensor, weight: Tensor, bias: Tensor, stride: int = 1) -> Tensor:
+    """Unpadded convolution of a (B, H, W, C) batch; (C', C, kh, kw) weight -> (B, H', W', C')."""
+    if x.ndim != 4 or weight.ndim != 4:
+        raise ValueError(f"conv_nhwc needs 4-d x and weight, got {x.ndim}-d and {weight.ndim}-d")
+    if x.shape[1] < weight.shape[2] or x.shape[2] < weight.shape[3]:
+        raise ValueError(
+            f"conv_nhwc: kernel {tuple(weight.shape[2:])} exceeds the map {tuple(x.shape[1:3])}"
+        )
+    return _MatmulConv.apply(x, weight, bias, stride)
