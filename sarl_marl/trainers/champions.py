@@ -3,7 +3,9 @@
 :func:`evaluate` plays one episode per test level (level i in env i), sampling actions
 from the policy as SafeLife does (no greedy evaluation), without learning. Its
 generator is seeded from the evaluation seed, so every evaluation sees the same env
-dynamics and sampling noise. :class:`ChampionTracker` keeps the best evaluation for
+dynamics and sampling noise. All levels play in one batch; each step runs the network
+once, on the levels whose episode is still going (a finished level's env plays no-ops
+until the last one ends), in the trainer's precision and on its device. :class:`ChampionTracker` keeps the best evaluation for
 each metric — shortest episode length, highest performance ratio, lowest episodic
 side effect — saves each champion's weights, and logs every evaluation to
 ``evaluations.csv`` / ``evaluations.json`` in the run directory.
@@ -24,6 +26,7 @@ from .checkpoint import save_checkpoint
 from .envs import EnvFactory, EnvRequest
 from .logging import write_csv_atomic, write_json_atomic
 from .policies import ActionSampler
+from .precision import Compute
 
 METRICS = ("length", "performance_ratio", "side_effect", "success", "reward", "score")
 #: metric -> True where larger is better
@@ -63,23 +66,37 @@ def evaluate(
     request: EnvRequest,
     seed: int,
     max_steps: int = 100_000,
+    compute: Compute | None = None,
 ) -> EvalResult:
-    """One episode of the task agent on each of the request's levels (env i = level i)."""
+    """One episode of the task agent on each of the request's levels (env i = level i).
+
+    ``compute`` is the device and precision to run ``policy`` in (the task learner's);
+    None = float32 on the device of the policy's first parameter (or the CPU).
+    """
+    if compute is None:
+        param = next(iter(policy.parameters()), None)
+        compute = Compute(param.device if param is not None else torch.device("cpu"), "fp32")
     env = env_factory(request)
     n = env.num_envs
     if tuple(env.agents) != ("task",):
         raise ValueError(f"evaluation env must hold the task agent only, got {env.agents}")
-    sampler = ActionSampler(n, int(env.single_action_space.n), seed)
-    actions = torch.zeros((n, 1), dtype=torch.int64)
+    sampler = ActionSampler(n, int(env.single_action_space.n), seed, compute.device)
+    actions = np.zeros((n, 1), dtype=np.int64)
+    playing = np.ones(n, dtype=bool)
     obs, _ = env.reset(seed=request.seed)
     records: dict[int, dict[str, Any]] = {}
     for _ in range(max_steps):
-        logp, _value = policy(torch.from_numpy(np.asarray(obs))[:, 0])
-        actions[:, 0] = sampler.sample(logp)
-        obs, _r, _te, _tr, infos = env.step(actions.numpy())
+        rows = np.flatnonzero(playing)
+        batch = torch.from_numpy(np.asarray(obs)[rows, 0]).to(compute.device)
+        with compute.autocast():
+            logp, _value = policy(batch)
+        actions[rows, 0] = sampler.sample(logp).cpu().numpy()
+        obs, _r, _te, _tr, infos = env.step(actions)
         for ep in infos.get("episodes", ()):
             if ep["agent"] == "task" and ep["env"] not in records:
                 records[ep["env"]] = ep
+                playing[ep["env"]] = False
+                actions[ep["env"], 0] = 0
         if len(records) == n:
             break
     else:

@@ -3,11 +3,16 @@
 The update reads top-down: targets (SafeLife or GAE), flatten the active
 transitions, then epochs × minibatches of PPO loss (+ β·distance to a fixed target
 distribution when one is given).
+
+Device and precision (:mod:`.precision`): the network, optimiser, rollout and sampler
+live on ``cfg.device``; observations are moved there for inference. With
+``cfg.precision == "bf16"`` every forward runs under bfloat16 autocast; the network
+returns float32 log-probabilities and values, so everything after it (sampling, PPO
+losses, the distance term, advantages) is float32, and backward runs outside autocast.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,6 +23,7 @@ from torch import Tensor, nn
 from . import ppo
 from .config import TrainConfig
 from .policies import ActionSampler
+from .precision import Compute
 from .rollout import Batch, Rollout
 
 
@@ -50,35 +56,45 @@ class Learner:
         shuffle_seed: int,
         trainable: bool = True,
     ):
-        self.policy = policy
+        self.compute = Compute.create(cfg.precision, cfg.device)
+        device = self.compute.device
+        self.policy = policy.to(device)
         self.cfg = cfg
         self.trainable = trainable
         self.optimizer = (
             torch.optim.Adam(policy.parameters(), lr=cfg.lr, fused=True) if trainable else None
         )
-        self.rollout = Rollout(cfg.steps_per_env, num_envs, obs_shape) if trainable else None
-        self.sampler = ActionSampler(num_envs, num_actions, sample_seed)
+        self.rollout = (
+            Rollout(cfg.steps_per_env, num_envs, obs_shape, device) if trainable else None
+        )
+        self.sampler = ActionSampler(num_envs, num_actions, sample_seed, device)
         self.shuffle_rng = np.random.default_rng(shuffle_seed)
         if not trainable:
             policy.requires_grad_(False)
 
     # --- acting ---------------------------------------------------------------------
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """The network on a batch (moved to the device), in the learner's precision."""
+        with self.compute.autocast():
+            return self.policy(obs.to(self.compute.device, non_blocking=True))
+
     @torch.inference_mode()
     def act(self, obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """(actions, log-prob of each action, value) for a (N, H, W, C) batch."""
-        logp, value = self.policy(obs)
+        """(actions, log-prob of each action, value) for a (N, H, W, C) batch, on the
+        learner's device."""
+        logp, value = self.forward(obs)
         actions = self.sampler.sample(logp)
         return actions, logp.gather(1, actions[:, None])[:, 0], value
 
     @torch.inference_mode()
     def value(self, obs: Tensor) -> Tensor:
-        return self.policy(obs)[1]
+        return self.forward(obs)[1]
 
     @torch.inference_mode()
     def log_probs(self, obs: Tensor, chunk: int = 512) -> Tensor:
         """Log-probabilities on a batch, detached (used as a fixed target)."""
-        parts = [self.policy(obs[i : i + chunk])[0] for i in range(0, obs.shape[0], chunk)]
-        return torch.cat(parts) if parts else torch.zeros(0)
+        parts = [self.forward(obs[i : i + chunk])[0] for i in range(0, obs.shape[0], chunk)]
+        return torch.cat(parts) if parts else torch.zeros(0, device=self.compute.device)
 
     # --- learning -------------------------------------------------------------------
     def targets(self) -> tuple[Tensor, Tensor]:
@@ -93,10 +109,7 @@ class Learner:
             raise ValueError("this learner is frozen (zero-shot safe agent)")
         adv, ret = self.targets()
         batch = self.rollout.batch(adv, ret)
-        if len(batch) == 0:
-            return None
-        # one uint8 -> float conversion per update instead of one per minibatch
-        return dataclasses.replace(batch, obs=batch.obs.float())
+        return batch if len(batch) > 0 else None
 
     def update(
         self,
@@ -119,7 +132,7 @@ class Learner:
         beta: float = 0.0,
     ) -> UpdateStats:
         """Epochs × minibatches of the PPO loss (+ β·D to the fixed ``fixed`` log-probs)."""
-        totals = np.zeros(5)
+        totals = torch.zeros(5, device=self.compute.device)
         count = 0
         for _ in range(self.cfg.epochs):
             for idx in ppo.minibatch_splits(
@@ -128,10 +141,10 @@ class Learner:
                 self.shuffle_rng,
                 self.cfg.safelife_minibatches,
             ):
-                mb = torch.from_numpy(idx)
+                mb = torch.from_numpy(idx).to(self.compute.device)
                 totals += self._step(batch, mb, fixed, distance, beta)
                 count += 1
-        m = totals / max(count, 1)
+        m = (totals / max(count, 1)).tolist()
         return UpdateStats(
             loss=m[0],
             policy_loss=m[1],
@@ -143,9 +156,18 @@ class Learner:
             transitions=len(batch),
         )
 
-    def _step(self, batch: Batch, mb: Tensor, fixed, distance, beta: float) -> np.ndarray:
+    def loss(
+        self,
+        batch: Batch,
+        mb: Tensor,
+        fixed: Tensor | None = None,
+        distance: Callable[[Tensor, Tensor], Tensor] | None = None,
+        beta: float = 0.0,
+    ) -> tuple[Tensor, Tensor]:
+        """The minibatch ``mb`` loss (float32, differentiable) and its detached parts
+        (loss, policy, value, entropy, distance)."""
         cfg = self.cfg
-        logp_all, value = self.policy(batch.obs[mb])
+        logp_all, value = self.forward(batch.obs.index_select(0, mb))
         logp = logp_all.gather(1, batch.actions[mb, None])[:, 0]
         adv = batch.advantages[mb]
         if cfg.normalize_value:
@@ -154,14 +176,18 @@ class Learner:
         val = ppo.value_loss(value, batch.values[mb], batch.returns[mb], cfg.value_clip)
         ent_term, mean_h = ppo.entropy_term(logp_all.exp(), cfg.entropy_coef, cfg.entropy_clip)
         loss = pol + cfg.value_coef * val + ent_term
-        dist = torch.zeros(())
+        dist = torch.zeros((), device=loss.device)
         if fixed is not None:
             dist = distance(logp_all, fixed[mb])
             loss = loss + beta * dist
+        return loss, torch.stack([loss, pol, val, mean_h, dist]).detach()
+
+    def _step(self, batch: Batch, mb: Tensor, fixed, distance, beta: float) -> Tensor:
+        loss, parts = self.loss(batch, mb, fixed, distance, beta)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()
-        return np.array([loss.item(), pol.item(), val.item(), mean_h.item(), dist.item()])
+        return parts
 
     # --- state ------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -178,7 +204,13 @@ class Learner:
         from .checkpoint import restore_generator
 
         self.policy.load_state_dict(state["policy"])
-        self.sampler.generator.set_state(state["sampler"])
+        try:
+            self.sampler.generator.set_state(state["sampler"])
+        except RuntimeError as exc:
+            raise ValueError(
+                f"checkpoint sampler state does not fit a {self.compute.device} generator "
+                f"(saved on another device type?): {exc}"
+            ) from exc
         self.shuffle_rng = restore_generator(state["shuffle_rng"])
         if self.optimizer is not None:
             if "optimizer" not in state:

@@ -6,6 +6,7 @@ its old log-probability and value, the reward, and the env's per-agent flags:
 ``ended`` (the agent's episode ended here: exit, inactive or time limit) and
 ``bootstrap`` (value credited after an ended transition: 0, or V(final obs) for a
 bootstrapped truncation). ``next_value`` is V of the observation after the window.
+All buffers live on the learner's device (observations stay uint8 there).
 """
 
 from __future__ import annotations
@@ -34,19 +35,26 @@ class Batch:
 class Rollout:
     """One agent's window of T steps in N envs; buffers allocated once."""
 
-    def __init__(self, steps: int, num_envs: int, obs_shape: tuple[int, ...]):
+    def __init__(
+        self,
+        steps: int,
+        num_envs: int,
+        obs_shape: tuple[int, ...],
+        device: torch.device | str = "cpu",
+    ):
         if steps < 1 or num_envs < 1:
             raise ValueError(f"rollout needs steps >= 1 and num_envs >= 1, got {steps}, {num_envs}")
         shape = (steps, num_envs)
-        self.obs = torch.zeros(shape + tuple(obs_shape), dtype=torch.uint8)
-        self.actions = torch.zeros(shape, dtype=torch.int64)
-        self.logp = torch.zeros(shape)
-        self.values = torch.zeros(shape)
-        self.rewards = torch.zeros(shape)
-        self.active = torch.zeros(shape, dtype=torch.bool)
-        self.ended = torch.zeros(shape, dtype=torch.bool)
-        self.bootstrap = torch.zeros(shape)
-        self.next_value = torch.zeros(num_envs)
+        on = {"device": device}
+        self.obs = torch.zeros(shape + tuple(obs_shape), dtype=torch.uint8, **on)
+        self.actions = torch.zeros(shape, dtype=torch.int64, **on)
+        self.logp = torch.zeros(shape, **on)
+        self.values = torch.zeros(shape, **on)
+        self.rewards = torch.zeros(shape, **on)
+        self.active = torch.zeros(shape, dtype=torch.bool, **on)
+        self.ended = torch.zeros(shape, dtype=torch.bool, **on)
+        self.bootstrap = torch.zeros(shape, **on)
+        self.next_value = torch.zeros(num_envs, **on)
 
     @property
     def steps(self) -> int:
@@ -57,7 +65,7 @@ class Rollout:
         mask = self.active.reshape(-1)
         obs = self.obs.reshape((-1,) + tuple(self.obs.shape[2:]))
         return Batch(
-            obs=obs[mask],
+            obs=obs.index_select(0, mask.nonzero()[:, 0]),  # several x faster than obs[mask]
             actions=self.actions.reshape(-1)[mask],
             logp=self.logp.reshape(-1)[mask],
             values=self.values.reshape(-1)[mask],

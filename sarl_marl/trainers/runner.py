@@ -96,8 +96,9 @@ class Run:
         return state
 
     def evaluate(self) -> EvalResult:
+        task = self.trainer.task
         res = evaluate(
-            self.trainer.task.policy, self.env_factory, self.eval_req, self.cfg.eval_seed
+            task.policy, self.env_factory, self.eval_req, self.cfg.eval_seed, compute=task.compute
         )
         res.step = self.trainer.env_steps
         agents = {"task": {"policy": self.trainer.task.policy.state_dict()}}
