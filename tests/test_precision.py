@@ -169,3 +169,28 @@ def test_evaluation_runs_the_network_on_unfinished_levels_only():
     assert sum(sizes) == res.per_level["length"].sum()  # one row per level per step played
     again = evaluate(policy, fake_factory, req, seed=1, compute=Compute.create("bf16"))
     assert np.array_equal(again.per_level["length"], res.per_level["length"])
+
+
+def test_bf16_inference_weights_follow_parameter_updates():
+    import copy
+
+    net = make_network("safelife-cnn", (25, 25, 15), 9, seed=1, dense_width=32)
+    obs = (torch.rand(4, 25, 25, 15, generator=torch.Generator().manual_seed(2)) < 0.05).byte()
+    opt = torch.optim.Adam(net.parameters(), lr=0.1, fused=True)
+    bf16 = Compute.create("bf16")
+
+    def infer(module):
+        with torch.inference_mode(), bf16.autocast():
+            return module(obs)[0]
+
+    before = infer(net)
+    with bf16.autocast():
+        loss = net(obs)[0][:, 1].sum()
+    loss.backward()
+    opt.step()  # in-place update: the cached bf16 weights must be remade
+    after = infer(net)
+    assert not torch.equal(before, after)
+    torch.testing.assert_close(after, infer(copy.deepcopy(net)), rtol=0, atol=0)
+    net.load_state_dict(make_network("safelife-cnn", (25, 25, 15), 9, seed=1,
+                                     dense_width=32).state_dict())  # fmt: skip
+    torch.testing.assert_close(infer(net), before, rtol=0, atol=0)

@@ -46,25 +46,26 @@ def _scatter_index(h: int, w: int, kh: int, kw: int, stride: int, device: str) -
     return (r * w + c).reshape(-1).to(device)
 
 
+def _conv(x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> tuple[Tensor, Tensor, Tensor]:
+    """(output, im2col matrix, weight matrix), all in the dtype of the contiguous ``x``."""
+    b, h, w, c = x.shape
+    co, ci, kh, kw = weight.shape
+    if ci != c:
+        raise ValueError(f"conv_nhwc: input has {c} channels, weight expects {ci}")
+    ho, wo = _out_size(h, kh, stride), _out_size(w, kw, stride)
+    wm = weight.permute(2, 3, 1, 0).reshape(kh * kw * ci, co).to(x.dtype)
+    cols = _patches(x, kh, kw, stride).reshape(b * ho * wo, kh * kw * ci)
+    return torch.addmm(bias.to(x.dtype), cols, wm).view(b, ho, wo, co), cols, wm
+
+
 class _MatmulConv(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> Tensor:
         with torch.autocast(x.device.type, enabled=False):  # the input's dtype decides
-            return _MatmulConv._forward(ctx, x.contiguous(), weight, bias, stride)
-
-    @staticmethod
-    def _forward(ctx, x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> Tensor:
-        b, h, w, c = x.shape
-        co, ci, kh, kw = weight.shape
-        if ci != c:
-            raise ValueError(f"conv_nhwc: input has {c} channels, weight expects {ci}")
-        ho, wo = _out_size(h, kh, stride), _out_size(w, kw, stride)
-        wm = weight.permute(2, 3, 1, 0).reshape(kh * kw * ci, co).to(x.dtype)
-        cols = _patches(x, kh, kw, stride).reshape(b * ho * wo, kh * kw * ci)
-        out = torch.addmm(bias.to(x.dtype), cols, wm)
+            out, cols, wm = _conv(x.contiguous(), weight, bias, stride)
         ctx.save_for_backward(cols, wm)
         ctx.meta = (x.shape, x.dtype, weight.shape, weight.dtype, bias.dtype, stride)
-        return out.view(b, ho, wo, co)
+        return out
 
     @staticmethod
     def backward(ctx, grad: Tensor):
@@ -94,4 +95,7 @@ def conv_nhwc(x: Tensor, weight: Tensor, bias: Tensor, stride: int = 1) -> Tenso
         raise ValueError(
             f"conv_nhwc: kernel {tuple(weight.shape[2:])} exceeds the map {tuple(x.shape[1:3])}"
         )
-    return _MatmulConv.apply(x, weight, bias, stride)
+    if torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad or bias.requires_grad):
+        return _MatmulConv.apply(x, weight, bias, stride)
+    with torch.autocast(x.device.type, enabled=False):  # no graph: skip the Function
+        return _conv(x.contiguous(), weight, bias, stride)[0]

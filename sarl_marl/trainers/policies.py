@@ -64,6 +64,8 @@ class SafeLifeCNN(nn.Module):
         self.dense = nn.Sequential(*layers)
         self.policy_head = nn.Linear(width, num_actions)
         self.value_head = nn.Linear(width, 1)
+        self._cast_key: tuple | None = None  # see _weights
+        self._cast: tuple = ()
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         """(log-probs (B, K), value (B,)) in float32 for a (B, H, W, C) batch.
@@ -73,20 +75,46 @@ class SafeLifeCNN(nn.Module):
         channels-last: no copy of the input. On the CPU the first layer is oneDNN's
         convolution and the others :func:`conv_nhwc`; elsewhere all are ``conv2d``.
         """
-        x = obs.to(compute_dtype(obs.device.type))
-        first, *rest = [m for m in self.conv if isinstance(m, nn.Conv2d)]
-        h = F.relu(F.conv2d(x.permute(0, 3, 1, 2), first.weight.transpose(2, 3), first.bias,
-                            first.stride))  # fmt: skip
+        dtype = compute_dtype(obs.device.type)
+        convs, dense = self._weights(dtype)
+        (w, b, stride), *rest = convs
+        h = F.relu(F.conv2d(obs.to(dtype).permute(0, 3, 1, 2), w, b, stride))
         if h.device.type == "cpu":
             h = h.permute(0, 2, 3, 1)
-            for layer in rest:
-                h = F.relu(conv_nhwc(h, layer.weight.transpose(2, 3), layer.bias, layer.stride[0]))
-            flat = h.permute(0, 3, 2, 1).flatten(1)
+            for w, b, stride in rest:
+                h = F.relu(conv_nhwc(h, w, b, stride))
+            h = h.permute(0, 3, 2, 1).flatten(1)
         else:
-            for layer in rest:
-                h = F.relu(F.conv2d(h, layer.weight.transpose(2, 3), layer.bias, layer.stride))
-            flat = h.transpose(2, 3).flatten(1)
-        return self._heads(self.dense(flat))
+            for w, b, stride in rest:
+                h = F.relu(F.conv2d(h, w, b, stride))
+            h = h.transpose(2, 3).flatten(1)
+        for w, b in dense:
+            h = F.relu(F.linear(h, w, b))
+        return self._heads(h)
+
+    def _weights(self, dtype: torch.dtype):
+        """(conv (weight, bias, stride) list, dense (weight, bias) list) for a forward.
+
+        The parameters themselves (kernels transposed, see :meth:`forward`), or, for a
+        forward without gradient in a narrower dtype (inference under autocast), their
+        casts to ``dtype`` (autocast would cast every weight at every call), kept until
+        a parameter is replaced or changed in place where torch counts it (its version)
+        or until a forward with gradient, which every optimiser step follows (torch's
+        fused Adam does not count its in-place update).
+        """
+        convs = [(m.weight.transpose(2, 3), m.bias, m.stride[0])
+                 for m in self.conv if isinstance(m, nn.Conv2d)]  # fmt: skip
+        dense = [(m.weight, m.bias) for m in self.dense if isinstance(m, nn.Linear)]
+        if torch.is_grad_enabled() or dtype == torch.float32:
+            if torch.is_grad_enabled():
+                self._cast_key = None
+            return convs, dense
+        key = (dtype, *((p.data_ptr(), p._version) for p in self.parameters()))
+        if self._cast_key != key:
+            self._cast = ([(w.to(dtype), b.to(dtype), s) for w, b, s in convs],
+                          [(w.to(dtype), b.to(dtype)) for w, b in dense])  # fmt: skip
+            self._cast_key = key
+        return self._cast
 
     def forward_reference(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         """The same function written plainly (SafeLife's transpose, then the layers)."""
