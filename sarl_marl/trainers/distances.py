@@ -91,8 +91,9 @@ class WassersteinDual:
         w: Tensor | None = None,
     ) -> Tensor:
         """Dual objective at coefficients (p_mu, p_nu); ``a``/``w`` weight x/y (uniform)."""
-        a = torch.full((x.shape[0],), 1.0 / x.shape[0], dtype=x.dtype) if a is None else a
-        w = torch.full((y.shape[0],), 1.0 / y.shape[0], dtype=y.dtype) if w is None else w
+        on = {"dtype": x.dtype, "device": x.device}
+        a = torch.full((x.shape[0],), 1.0 / x.shape[0], **on) if a is None else a
+        w = torch.full((y.shape[0],), 1.0 / y.shape[0], **on) if w is None else w
         lam_mu = self.features(x) @ p_mu
         lam_nu = self.features(y) @ p_nu
         cost = torch.cdist(x, y) ** 2
@@ -116,6 +117,9 @@ class WassersteinDual:
     def __call__(self, logp: Tensor, logq: Tensor) -> Tensor:
         """WD between the batch of task embeddings exp(logp) and safe ones exp(logq)."""
         x, y = logp.exp(), logq.exp().detach()
+        if self.G.device != x.device:  # follow the learner's device (state starts on the CPU)
+            for key in ("G", "b", "p_mu", "p_nu"):
+                setattr(self, key, getattr(self, key).to(x.device))
         with torch.enable_grad():
             self.fit(x, y, self.steps)
         return self.objective(x, y, self.p_mu, self.p_nu)
