@@ -1,11 +1,10 @@
 """Convolution as one matrix product on (B, H, W, C) tensors, with its own backward.
 
-For the small layers of SafeLife's CNN (5×5 and 3×3 maps, 32–64 channels, batches of
-16–100) oneDNN's convolution backward runs several times slower than the same work
-written as matrix products: on an AMX core, conv 3×3 64→64 on a 5×5 map at batch 64
-takes about 1.1 ms forward+backward, and about 0.35 ms as ``im2col`` + ``addmm`` with
+For the small layers of SafeLife's CNN (5×5 and 11×11 maps, 32–64 channels, batches
+of 16–100) oneDNN's convolution backward ran about 3× slower on the project's AMX cores
+(one thread) than the same arithmetic written as matrix products: ``im2col`` + ``addmm`` forward,
 the weight gradient ``gᵀ·cols`` and the input gradient ``g·W`` scattered back by one
-``index_add_`` (``benchmarks/train.py`` measures the whole network both ways).
+``index_add_``.
 
 :func:`conv_nhwc` computes ``F.conv2d(x.permute(0, 3, 1, 2), weight, bias, stride)``
 (no padding, no dilation) with its output in (B, H', W', C') order, for inputs and
@@ -13,7 +12,8 @@ outputs that stay channels-last from layer to layer. It works in the input's dty
 (float32, or bfloat16 under autocast, whatever the weight's dtype): the weight and
 bias are cast to it, products accumulate in float32 inside the matrix unit, the bias
 gradient is summed in float32 (or the input's wider dtype), and so is the input
-gradient, rounded once at the end. Gradients come back in the dtype of the tensor they belong to.
+gradient, rounded once at the end. Gradients come back in the dtype of the tensor they
+belong to. ``benchmarks/network.py`` times the network with and without it.
 """
 
 from __future__ import annotations
