@@ -63,9 +63,10 @@ def test_conv_nhwc_rejects_bad_input():
         conv_nhwc(torch.zeros(1, 2, 5, 3), w, b)
 
 
-def test_fast_forward_equals_plain_forward():
-    net = make_network("safelife-cnn", (25, 25, 15), 9, seed=3, dense_width=64, dense_depth=2)
-    obs = (torch.rand(12, 25, 25, 15, generator=torch.Generator().manual_seed(1)) < 0.05).byte()
+@pytest.mark.parametrize("shape", [(25, 25, 15), (21, 27, 4)])
+def test_fast_forward_equals_plain_forward(shape):
+    net = make_network("safelife-cnn", shape, 9, seed=3, dense_width=64, dense_depth=2)
+    obs = (torch.rand(12, *shape, generator=torch.Generator().manual_seed(1)) < 0.05).byte()
     fast, plain = net(obs), net.forward_reference(obs)
     for a, r in zip(fast, plain, strict=True):
         assert a.dtype == torch.float32

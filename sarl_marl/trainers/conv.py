@@ -1,24 +1,23 @@
 """Convolution as one matrix product on (B, H, W, C) tensors, with its own backward.
 
 For the small layers of SafeLife's CNN (5×5 and 11×11 maps, 32–64 channels, batches
-of 16–100) oneDNN's convolution backward ran about 3× slower on the project's AMX cores
-(one thread) than the same arithmetic written as matrix products: ``im2col`` + ``addmm`` forward,
-the weight gradient ``gᵀ·cols`` and the input gradient ``g·W`` scattered back by one
-``index_add_``.
+of 16–100) oneDNN's convolution *weight* gradient ran 3–5× slower on the project's
+AMX cores (one thread) than the same product written as one matrix multiplication.
+:func:`conv_nhwc` keeps the ``im2col`` matrix of its forward (``im2col`` + ``addmm``)
+and computes the weight gradient as ``gᵀ·cols``; the input gradient, for which oneDNN
+is fast, is torch's convolution backward (input only).
 
 :func:`conv_nhwc` computes ``F.conv2d(x.permute(0, 3, 1, 2), weight, bias, stride)``
 (no padding, no dilation) with its output in (B, H', W', C') order, for inputs and
 outputs that stay channels-last from layer to layer. It works in the input's dtype
 (float32, or bfloat16 under autocast, whatever the weight's dtype): the weight and
-bias are cast to it, products accumulate in float32 inside the matrix unit, the bias
-gradient is summed in float32 (or the input's wider dtype), and so is the input
-gradient, rounded once at the end. Gradients come back in the dtype of the tensor they
-belong to. ``benchmarks/network.py`` times the network with and without it.
+bias are cast to it, products accumulate in float32 inside the matrix unit, and the
+bias gradient is summed in float32 (or the input's wider dtype). Gradients come back
+in the dtype of the tensor they belong to. ``benchmarks/network.py`` times the network
+with and without it.
 """
 
 from __future__ import annotations
-
-from functools import lru_cache
 
 import torch
 from torch import Tensor
@@ -34,16 +33,6 @@ def _patches(x: Tensor, kh: int, kw: int, stride: int) -> Tensor:
     sb, sh, sw, sc = x.stride()
     ho, wo = _out_size(h, kh, stride), _out_size(w, kw, stride)
     return x.as_strided((b, ho, wo, kh, kw, c), (sb, sh * stride, sw * stride, sh, sw, sc))
-
-
-@lru_cache(maxsize=64)
-def _scatter_index(h: int, w: int, kh: int, kw: int, stride: int, device: str) -> Tensor:
-    """Input pixel (row-major over H×W) of each (out pixel, kernel offset) pair."""
-    rows = torch.arange(_out_size(h, kh, stride)) * stride
-    cols = torch.arange(_out_size(w, kw, stride)) * stride
-    r = rows[:, None, None, None] + torch.arange(kh)[None, None, :, None]
-    c = cols[None, :, None, None] + torch.arange(kw)[None, None, None, :]
-    return (r * w + c).reshape(-1).to(device)
 
 
 def _conv(x: Tensor, weight: Tensor, bias: Tensor, stride: int) -> tuple[Tensor, Tensor, Tensor]:
@@ -80,10 +69,24 @@ class _MatmulConv(torch.autograd.Function):
         if ctx.needs_input_grad[2]:
             gb = g.sum(0, dtype=acc).to(b_dtype)
         if ctx.needs_input_grad[0]:
-            gcols = (g @ wm.t()).view(b, -1, c).to(acc)
-            index = _scatter_index(h, w, kh, kw, stride, str(g.device))
-            gx = torch.zeros(b, h * w, c, dtype=acc, device=g.device).index_add_(1, index, gcols)
-            gx = gx.view(b, h, w, c).to(x_dtype)
+            # all channels-last, as oneDNN wants them; ``shape`` only gives the input size
+            gy = grad.to(cols.dtype).permute(0, 3, 1, 2)
+            shape = torch.empty((b, h, w, c), dtype=g.dtype, device=g.device).permute(0, 3, 1, 2)
+            kernel = wm.view(kh, kw, ci, co).permute(3, 2, 0, 1)
+            gx = torch.ops.aten.convolution_backward(
+                gy,
+                shape,
+                kernel,
+                None,
+                [stride, stride],
+                [0, 0],
+                [1, 1],
+                False,
+                [0, 0],
+                1,
+                [True, False, False],
+            )[0]
+            gx = gx.permute(0, 2, 3, 1).to(x_dtype)
         return gx, gw, gb, None
 
 
