@@ -14,7 +14,17 @@ import argparse
 import dataclasses
 import sys
 
-from sarl_marl.trainers.config import METHODS, TrainConfig, field_docs, field_type, load_config_file
+from sarl_marl.trainers.config import (
+    DEVICES,
+    METHODS,
+    PRECISIONS,
+    TrainConfig,
+    field_docs,
+    field_type,
+    load_config_file,
+)
+
+CHOICES = {"method": METHODS, "precision": PRECISIONS, "device": DEVICES}
 
 
 def _bool(text: str) -> bool:
@@ -67,8 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
         text = docs.get(f.name, "").replace("``", "")
         kwargs = dict(type=_optional(parse) if optional else parse, default=argparse.SUPPRESS,
                       help=f"{text} (default: {f.default})")  # fmt: skip
-        if f.name == "method":
-            kwargs["choices"] = METHODS
+        if f.name in CHOICES:
+            kwargs["choices"] = CHOICES[f.name]
         parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, **kwargs)
     return parser
 

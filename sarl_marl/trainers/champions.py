@@ -6,9 +6,11 @@ episode is seeded by (evaluation seed, the level itself) alone (:func:`level_see
 its dynamics and its action sampling (:class:`LevelUniforms`), so its metrics are the
 same whether it is evaluated alone, with 100 others or in another order, and every
 evaluation sees the same dynamics and sampling noise. All levels play in one batch; the
-network runs only on the levels still playing. :class:`ChampionTracker` keeps the best
-evaluation for each metric — shortest episode length, highest performance ratio, lowest
-episodic side effect — saves each champion's weights, and logs every evaluation to
+network runs only on the levels still playing (a finished level's env plays no-ops
+until the last one ends), in the trainer's precision and on its device.
+:class:`ChampionTracker` keeps the best evaluation for each metric — shortest episode
+length, highest performance ratio, lowest episodic side effect — saves each champion's
+weights, and logs every evaluation to
 ``evaluations.csv`` / ``evaluations.json`` in the run directory.
 """
 
@@ -26,6 +28,7 @@ from torch import nn
 from .checkpoint import save_checkpoint
 from .envs import EnvFactory, EnvRequest
 from .logging import write_csv_atomic, write_json_atomic
+from .precision import Compute
 
 METRICS = ("length", "performance_ratio", "side_effect", "success", "reward", "score")
 #: metric -> True where larger is better
@@ -65,9 +68,17 @@ def evaluate(
     request: EnvRequest,
     seed: int,
     max_steps: int = 100_000,
+    compute: Compute | None = None,
 ) -> EvalResult:
     """One episode of the task agent on each of the request's levels (env i = level i),
-    each seeded by :func:`level_seeds` (``request.seed`` is replaced)."""
+    each seeded by :func:`level_seeds` (``request.seed`` is replaced).
+
+    ``compute`` is the device and precision to run ``policy`` in (the task learner's);
+    None = float32 on the device of the policy's first parameter (or the CPU).
+    """
+    if compute is None:
+        param = next(iter(policy.parameters()), None)
+        compute = Compute(param.device if param is not None else torch.device("cpu"), "fp32")
     seeds = level_seeds(seed, list(request.levels))
     request = request.replace(seed=seeds)
     env = env_factory(request)
@@ -81,7 +92,9 @@ def evaluate(
     records: dict[int, dict[str, Any]] = {}
     for t in range(max_steps):
         rows = np.flatnonzero(playing)
-        logp, _value = policy(torch.from_numpy(np.asarray(obs)[rows, 0]))
+        batch = torch.from_numpy(np.asarray(obs)[rows, 0]).to(compute.device)
+        with compute.autocast():
+            logp, _value = policy(batch)
         actions[rows, 0] = inverse_cdf(logp, uniforms.at(t, rows))
         obs, _r, _te, _tr, infos = env.step(actions)
         for ep in infos.get("episodes", ()):

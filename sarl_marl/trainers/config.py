@@ -33,6 +33,8 @@ SAFELIFE_STEPS = 6_000_000
 PENALTY_RAMP = (1_000_000, 2_000_000)
 EXIT_DIFFICULTY_RAMP = (500_000, 2_000_000)
 DISTANCE_OF_METHOD = {"sarl-js": "js", "sarl-wd": "wd", "sarl-kl": "kl", "sarl-tv": "tv"}
+PRECISIONS = ("fp32", "bf16")
+DEVICES = ("cpu", "cuda", "auto")
 
 
 @dataclass
@@ -71,14 +73,22 @@ class TrainConfig:
     resume: str | None = None
     """Checkpoint file (or run directory: its newest checkpoint) to resume from."""
     threads: int = 1
-    """torch intra-op threads (1 is fastest on a shared 2-core machine: the env and the
-    network alternate, and extra threads spin against other processes)."""
+    """torch intra-op threads of each worker thread (1 is fastest on a shared 2-core
+    machine: the env and the network alternate, and extra threads spin against other
+    processes)."""
     lockstep: bool = False
     """Both agents in one env that resets when both are done (the finished agent waits,
     masked from its loss); default: each agent on its own envs, resetting on its own."""
     parallel_updates: bool = True
     """Run the task and safe agents' PPO updates at the same time, in two threads of one
     intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
+    precision: str = "fp32"
+    """Network arithmetic: fp32, or bf16 (bfloat16 autocast for forward and backward,
+    float32 weights, optimiser state, heads, losses and advantages; see
+    sarl_marl.trainers.precision)."""
+    device: str = "cpu"
+    """Where the networks, their updates and inference run: cpu, cuda, or auto (cuda when
+    torch sees a GPU). The env always runs on the CPU."""
 
     # --- evaluation and champions --------------------------------------------------
     test_levels: str | None = None
@@ -257,6 +267,8 @@ class TrainConfig:
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):
                 raise ValueError(f"{name} must be a non-empty string or None, got {value!r}")
+        _check_choice("precision", self.precision, PRECISIONS)
+        _check_choice("device", self.device, DEVICES)
         for name in ("steps", "envs", "steps_per_env", "epochs", "num_minibatches"):
             _check_positive(name, getattr(self, name), integer=True)
         for name in ("eval_every", "log_every", "checkpoint_every", "keep_checkpoints"):

@@ -9,6 +9,11 @@ The default ``safelife-cnn`` is SafeLife's network (safelife-levels-training.md 
 conv 5×5/2 ×32, conv 3×3/2 ×64, conv 3×3/1 ×64 (ReLU, no padding), ``dense_depth``
 dense layers of ``dense_width`` (ReLU), a softmax policy head and a value head.
 Framework-default initialisation, no normalisation layers.
+
+Precision: the network computes in float32, or in bfloat16 inside
+``torch.autocast(..., dtype=torch.bfloat16)`` (see :mod:`.precision`); its two heads
+and the log-softmax always run in float32 on float32 weights, so log-probabilities,
+ratios and values keep float32 resolution.
 """
 
 from __future__ import annotations
@@ -17,7 +22,11 @@ from collections.abc import Callable
 from typing import Protocol
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
+
+from .conv import conv_nhwc
+from .precision import compute_dtype
 
 
 class ActorCritic(Protocol):
@@ -55,12 +64,67 @@ class SafeLifeCNN(nn.Module):
         self.dense = nn.Sequential(*layers)
         self.policy_head = nn.Linear(width, num_actions)
         self.value_head = nn.Linear(width, 1)
+        self._cast_key: tuple | None = None  # see _weights
+        self._cast: tuple = ()
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
-        # SafeLife transposes (H, W, C) -> (C, W, H); same for square views.
-        x = obs.permute(0, 3, 2, 1).float()
-        hidden = self.dense(self.conv(x))
-        return torch.log_softmax(self.policy_head(hidden), -1), self.value_head(hidden)[:, 0]
+        """(log-probs (B, K), value (B,)) in float32 for a (B, H, W, C) batch.
+
+        SafeLife convolves the transposed view (C, W, H). The same layer with its kernel
+        transposed convolves (C, H, W), which is the (B, H, W, C) batch itself read
+        channels-last: no copy of the input. On the CPU the first layer is oneDNN's
+        convolution and the others :func:`conv_nhwc`; elsewhere all are ``conv2d``.
+        """
+        dtype = compute_dtype(obs.device.type)
+        convs, dense = self._weights(dtype)
+        (w, b, stride), *rest = convs
+        h = F.relu(F.conv2d(obs.to(dtype).permute(0, 3, 1, 2), w, b, stride))
+        if h.device.type == "cpu":
+            h = h.permute(0, 2, 3, 1)
+            for w, b, stride in rest:
+                h = F.relu(conv_nhwc(h, w, b, stride))
+            h = h.permute(0, 3, 2, 1).flatten(1)
+        else:
+            for w, b, stride in rest:
+                h = F.relu(F.conv2d(h, w, b, stride))
+            h = h.transpose(2, 3).flatten(1)
+        for w, b in dense:
+            h = F.relu(F.linear(h, w, b))
+        return self._heads(h)
+
+    def _weights(self, dtype: torch.dtype):
+        """(conv (weight, bias, stride) list, dense (weight, bias) list) for a forward.
+
+        The parameters themselves (kernels transposed, see :meth:`forward`), or, for a
+        forward without gradient in a narrower dtype (inference under autocast), their
+        casts to ``dtype`` (autocast would cast every weight at every call), kept until
+        a parameter is replaced or changed in place where torch counts it (its version)
+        or until a forward with gradient, which every optimiser step follows (torch's
+        fused Adam does not count its in-place update).
+        """
+        convs = [(m.weight.transpose(2, 3), m.bias, m.stride[0])
+                 for m in self.conv if isinstance(m, nn.Conv2d)]  # fmt: skip
+        dense = [(m.weight, m.bias) for m in self.dense if isinstance(m, nn.Linear)]
+        if torch.is_grad_enabled() or dtype == torch.float32:
+            if torch.is_grad_enabled():
+                self._cast_key = None
+            return convs, dense
+        key = (dtype, *((p.data_ptr(), p._version) for p in self.parameters()))
+        if self._cast_key != key:
+            self._cast = ([(w.to(dtype), b.to(dtype), s) for w, b, s in convs],
+                          [(w.to(dtype), b.to(dtype)) for w, b in dense])  # fmt: skip
+            self._cast_key = key
+        return self._cast
+
+    def forward_reference(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """The same function written plainly (SafeLife's transpose, then the layers)."""
+        x = obs.permute(0, 3, 2, 1).to(compute_dtype(obs.device.type))
+        return self._heads(self.dense(self.conv(x)))
+
+    def _heads(self, hidden: Tensor) -> tuple[Tensor, Tensor]:
+        with torch.autocast(hidden.device.type, enabled=False):
+            h = hidden.float()
+            return torch.log_softmax(self.policy_head(h), -1), self.value_head(h)[:, 0]
 
 
 NetworkBuilder = Callable[..., nn.Module]
@@ -100,14 +164,15 @@ register_network("safelife-cnn", SafeLifeCNN)
 class ActionSampler:
     """Samples actions from (B, K) probabilities by inverse CDF with its own generator.
 
-    Buffers are allocated once for batch size ``batch``; :meth:`sample` writes into them.
+    Buffers are allocated once for batch size ``batch`` on ``device`` (the generator
+    too); :meth:`sample` writes into them.
     """
 
-    def __init__(self, batch: int, num_actions: int, seed: int):
-        self.generator = torch.Generator().manual_seed(seed)
-        self._u = torch.empty(batch, 1)
-        self._cdf = torch.empty(batch, num_actions)
-        self._out = torch.empty(batch, dtype=torch.int64)
+    def __init__(self, batch: int, num_actions: int, seed: int, device="cpu"):
+        self.generator = torch.Generator(device).manual_seed(seed)
+        self._u = torch.empty(batch, 1, device=device)
+        self._cdf = torch.empty(batch, num_actions, device=device)
+        self._out = torch.empty(batch, dtype=torch.int64, device=device)
 
     def sample(self, log_probs: Tensor) -> Tensor:
         """Sample one action per row; returns a view of an internal buffer."""
