@@ -132,3 +132,37 @@ def test_minibatch_splits_safelife_gives_five_of_64():
     assert [len(p) for p in std] == [80] * 4
     with pytest.raises(ValueError, match="empty"):
         ppo.minibatch_splits(0, 4, np.random.default_rng(0))
+
+
+def test_ppo_diagnostics_on_a_fixed_batch():
+    """Explained variance by hand; approximate KL and clip fraction are 0 on the first
+    pass over a batch (the policy that acted) and positive once the policy has moved."""
+    import math
+
+    from test_trainers_fake_env import fake_factory
+
+    from sarl_marl.trainers.config import TrainConfig
+    from sarl_marl.trainers.learner import explained_variance
+    from sarl_marl.trainers.sarl import Trainer
+
+    ret = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    assert explained_variance(ret, ret) == 1.0
+    assert explained_variance(ret.mean().expand(4), ret) == pytest.approx(0.0, abs=1e-6)
+    assert explained_variance(ret + 1.0, ret) == pytest.approx(1.0, abs=1e-6)  # bias only
+    assert explained_variance(torch.zeros(4), torch.ones(4)) == 0.0  # constant returns
+    assert explained_variance(-ret, ret) == pytest.approx(1 - 4.0 * 1.25 / 1.25, abs=1e-6)
+
+    def stats(epochs):
+        cfg = TrainConfig(method="ppo", envs=4, steps_per_env=10, epochs=epochs,
+                          num_minibatches=1, safelife_minibatches=False, lr=0.05,
+                          dense_width=16, tensorboard=False, progress=False, seed=2)  # fmt: skip
+        tr = Trainer(cfg, fake_factory)
+        tr.collect()
+        return tr.update()
+
+    one = stats(1)
+    assert one["task/approx_kl"] == pytest.approx(0.0, abs=1e-6)
+    assert one["task/clip_fraction"] == 0.0
+    many = stats(4)  # later passes see the moved policy
+    assert many["task/approx_kl"] > 1e-4 and math.isfinite(many["task/approx_kl"])
+    assert 0.0 < many["task/clip_fraction"] <= 1.0

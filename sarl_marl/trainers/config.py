@@ -98,8 +98,10 @@ class TrainConfig:
     folder holding <task>.npz."""
     eval_levels: int | None = None
     """Use only the first n test levels (None = all)."""
-    eval_every: int = 100_000
-    """Evaluate the task agent every this many env steps (and at the start and end)."""
+    eval_every: int | None = None
+    """Evaluate the task agent every this many env steps (and at the start and end);
+    None = the paper's 100 000, or a tenth of the run when that is shorter (so that even
+    a short run's curves have 11 points)."""
     eval_random: bool = True
     """Also evaluate a uniformly random agent once on the test levels (the plots' and the
     summary's reference)."""
@@ -225,6 +227,13 @@ class TrainConfig:
         return self.steps / SAFELIFE_STEPS
 
     @property
+    def eval_interval(self) -> int:
+        """eval_every, or min(100 000, a tenth of the run) when it is None."""
+        if self.eval_every is not None:
+            return self.eval_every
+        return max(1, min(100_000, self.total_steps // 10))
+
+    @property
     def training_levels(self) -> str:
         """The level spec of training (train_levels, else SafeLife's for the task)."""
         if self.train_levels is not None:
@@ -271,8 +280,10 @@ class TrainConfig:
         _check_choice("device", self.device, DEVICES)
         for name in ("steps", "envs", "steps_per_env", "epochs", "num_minibatches"):
             _check_positive(name, getattr(self, name), integer=True)
-        for name in ("eval_every", "log_every", "checkpoint_every", "keep_checkpoints"):
+        for name in ("log_every", "checkpoint_every", "keep_checkpoints"):
             _check_positive(name, getattr(self, name), integer=True)
+        if self.eval_every is not None:
+            _check_positive("eval_every", self.eval_every, integer=True)
         for name in ("wd_features", "wd_dual_steps", "dense_width", "dense_depth", "threads"):
             _check_positive(name, getattr(self, name), integer=True)
         for name in ("lr", "policy_clip", "wd_sigma", "wd_gamma", "wd_dual_lr"):

@@ -37,9 +37,24 @@ class UpdateStats:
     advantage: float
     distance: float
     transitions: int
+    approx_kl: float
+    """Mean KL(acting policy ‖ updated policy) over the minibatches, estimated from the
+    ratios ρ as E[(ρ − 1) − log ρ]: how far each update moved the policy."""
+    clip_fraction: float
+    """Share of transitions whose ratio left [1 − ε, 1 + ε]."""
+    explained_variance: float
+    """1 − Var(returns − values) / Var(returns) of the batch before the update."""
 
     def as_dict(self, prefix: str) -> dict[str, float]:
         return {f"{prefix}/{k}": float(v) for k, v in self.__dict__.items()}
+
+
+def explained_variance(values: Tensor, returns: Tensor) -> float:
+    """1 − Var(returns − values) / Var(returns); NaN-free (0 when returns are constant)."""
+    var = float(returns.float().var(unbiased=False)) if returns.numel() > 1 else 0.0
+    if var == 0.0:
+        return 0.0
+    return 1.0 - float((returns - values).float().var(unbiased=False)) / var
 
 
 class Learner:
@@ -119,7 +134,7 @@ class Learner:
         beta: float = 0.0,
     ) -> UpdateStats:
         """Epochs × minibatches of the PPO loss (+ β·D to the fixed ``fixed`` log-probs)."""
-        totals = torch.zeros(5, device=self.compute.device)
+        totals = torch.zeros(7, device=self.compute.device)
         count = 0
         for _ in range(self.cfg.epochs):
             for idx in ppo.minibatch_splits(
@@ -141,6 +156,9 @@ class Learner:
             advantage=float(batch.advantages.mean()),
             distance=m[4],
             transitions=len(batch),
+            approx_kl=m[5],
+            clip_fraction=m[6],
+            explained_variance=explained_variance(batch.values, batch.returns),
         )
 
     def loss(
@@ -152,7 +170,8 @@ class Learner:
         beta: float = 0.0,
     ) -> tuple[Tensor, Tensor]:
         """The minibatch ``mb`` loss (float32, differentiable) and its detached parts
-        (loss, policy, value, entropy, distance)."""
+        (loss, policy, value, entropy, distance, approximate KL to the acting policy,
+        fraction of clipped ratios)."""
         cfg = self.cfg
         logp_all, value = self.forward(batch.obs.index_select(0, mb))
         logp = logp_all.gather(1, batch.actions[mb, None])[:, 0]
@@ -167,7 +186,11 @@ class Learner:
         if fixed is not None:
             dist = distance(logp_all, fixed[mb])
             loss = loss + beta * dist
-        return loss, torch.stack([loss, pol, val, mean_h, dist]).detach()
+        with torch.no_grad():
+            log_ratio = logp - batch.logp[mb]
+            approx_kl = ((log_ratio.exp() - 1) - log_ratio).mean()  # k3: unbiased, >= 0
+            clipped = ((log_ratio.exp() - 1).abs() > cfg.policy_clip).float().mean()
+        return loss, torch.stack([loss, pol, val, mean_h, dist, approx_kl, clipped]).detach()
 
     def _step(self, batch: Batch, mb: Tensor, fixed, distance, beta: float) -> Tensor:
         loss, parts = self.loss(batch, mb, fixed, distance, beta)

@@ -252,7 +252,8 @@ class Run:
             self.next_log = (steps // self.cfg.log_every + 1) * self.cfg.log_every
         if steps >= self.next_eval:
             self.evaluate()
-            self.next_eval = (steps // self.cfg.eval_every + 1) * self.cfg.eval_every
+            every = self.cfg.eval_interval
+            self.next_eval = (steps // every + 1) * every
         if steps >= self.next_ckpt and steps > 0:
             self.checkpoint()
             self.next_ckpt = (steps // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every
