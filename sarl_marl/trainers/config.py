@@ -60,7 +60,7 @@ class TrainConfig:
     (times schedule_scale), as SafeLife's trainer does; false = full penalty from step 0."""
     safe_agent: str | None = None
     """Zero-shot: checkpoint of another run whose safe agent is loaded and frozen."""
-    steps: int = 50_000
+    steps: int = 100_000
     """Total task-agent environment steps (all training envs together), rounded up to a
     whole number of iterations (envs x steps_per_env)."""
     envs: int = 16
@@ -153,8 +153,9 @@ class TrainConfig:
     (times schedule_scale) in training, as SafeLife does; evaluation uses the full value."""
     schedule_scale: float | None = None
     """Multiply the knots of SafeLife's schedules (set for its 6M-step runs) by this;
-    None = steps / 6M, so that every run sees SafeLife's schedule shape over its own length
-    (fixed when the run starts; 1 = SafeLife's knots in absolute steps)."""
+    None = steps / 6M, SafeLife's schedule shape over the run's own length, with runs
+    shorter than 1M steps given a 1M-step run's schedule (so the easy-exit phase is not
+    squeezed into a few thousand steps). Fixed when the run starts; 1 = SafeLife's knots."""
     impact_baseline: str = "starting-state"
     """Baseline of SafeLife's impact measure, both for the safe agent's reward and for
     the baseline method's penalty: starting-state (SafeLife's default) or inaction."""
@@ -221,10 +222,10 @@ class TrainConfig:
 
     @property
     def schedule_scale_value(self) -> float:
-        """schedule_scale, or steps / 6M when it is None."""
+        """schedule_scale, or max(steps, 1M) / 6M when it is None."""
         if self.schedule_scale is not None:
             return self.schedule_scale
-        return self.steps / SAFELIFE_STEPS
+        return max(self.steps, 1_000_000) / SAFELIFE_STEPS
 
     @property
     def eval_interval(self) -> int:

@@ -273,6 +273,13 @@ class Run:
             print(f"note: steps {self.cfg.steps:,} is not a multiple of envs x steps_per_env = "
                   f"{self.cfg.batch_steps}; the run stops at {self.cfg.total_steps:,}",
                   file=sys.stderr)  # fmt: skip
+        ramp = self.trainer.schedules.get("impact_penalty")
+        if ramp is not None and ramp.knots[0] >= self.cfg.total_steps:
+            import sys
+
+            print(f"note: the impact penalty's ramp starts at {ramp.knots[0]:,.0f} steps, after "
+                  "the run ends: the penalty stays 0 (see --schedule-scale, "
+                  "--penalty-schedule false)", file=sys.stderr)  # fmt: skip
         bar = _progress(self.cfg, self.trainer.env_steps)
         self._start, self._t0 = self.trainer.env_steps, time.perf_counter()
         if self.trainer.env_steps == 0 and self.next_eval == 0:
