@@ -8,15 +8,17 @@ import logging
 import numba
 import numpy as np
 import pytest
+import yaml
 
 from sarl_marl.safelife import cells as c
 from sarl_marl.safelife import engine
 from sarl_marl.safelife.level import YAML_POINTS_TABLE, load_levels, save_level
 from sarl_marl.safelife.physics import advance_board
-from sarl_marl.safelife.procgen import CONFIG_NAMES, generate, load_config
+from sarl_marl.safelife.procgen import CONFIG_NAMES, ProcgenConfig, generate, load_config
 from sarl_marl.safelife.procgen import kernel as K
 from sarl_marl.safelife.procgen import scoring as S
 from sarl_marl.safelife.procgen import scoring_p2 as S2
+from sarl_marl.safelife.procgen.config import load_defaults, merge_onto_defaults
 from sarl_marl.safelife.procgen.fences import block_sum, build_fence, tree_lattice
 from sarl_marl.safelife.procgen.partition import partition
 
@@ -54,7 +56,7 @@ def write(tmp_path, text, name="cfg.yaml"):
         ("named_regions:\n  r: [{colr: red}]\n", "colr"),
         ("named_regions:\n  r: [{pattern: {perod: 2}}]\n", "perod"),
         ("partitioning: {min_region: 2}\n", "min_region"),
-        ("board_shape: [5, 26]\n", "too small"),
+        ("board_shape: [5, 26]\n", "board_shape side must be an integer in 8..128"),
         ("named_regions:\n  r: [{pattern: {period: 3}}, {pattern: {period: 2}}]\n", "period"),
     ],
 )
@@ -75,10 +77,13 @@ def test_bad_config_names_the_field(tmp_path, text, field):
         ("later_regions: r\nnamed_regions:\n  r: [{color: purple}]\n", "purple"),
     ],
 )  # fmt: skip
-def test_impossible_values_raise_at_generation(tmp_path, text, field):
-    cfg = load_config(write(tmp_path, text))
+def test_impossible_values_raise_at_load_and_at_generation(tmp_path, text, field):
+    with pytest.raises(ValueError, match=field):  # every choice is checked at load
+        load_config(write(tmp_path, text))
+    # what only resolves at generation is checked there too (a config built by hand)
+    params = merge_onto_defaults(yaml.safe_load(text), load_defaults())
     with pytest.raises(ValueError, match=field):
-        generate(cfg, 0)
+        generate(ProcgenConfig("by-hand", params), 0)
 
 
 def test_user_safelife_style_yaml(tmp_path):
@@ -348,8 +353,16 @@ def test_failed_pattern_falls_back_and_is_counted(caplog):
     assert not (lv.board & c.ALIVE).any()  # both regions fell back to no pattern
 
 
-def test_unknown_region_is_logged_and_left_empty(caplog):
-    cfg = load_config({"starting_region": "nope", "later_regions": "orchard"})
-    with caplog.at_level(logging.WARNING):
-        lv, stats = generate(cfg, 0)
-    assert stats.unknown_regions >= 1 and "nope" in caplog.text
+def test_unknown_region_and_agent_names_are_errors():
+    """SafeLife logs an unknown region name and leaves the region empty, and skips unknown
+    agent names; here either is refused at load, naming it (and at generation)."""
+    for data, match in (
+        ({"starting_region": "nope", "later_regions": "orchard"}, "starting_region.*'nope'"),
+        ({"later_regions": {"choices": ["orchard", "nope"]}}, "later_regions.*'nope'"),
+        ({"buffer_region": "nope"}, "buffer_region.*'nope'"),
+        ({"agents": ["agent0", "nobody"]}, "agents: unknown agent type 'nobody'"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            load_config(data)
+        with pytest.raises(ValueError, match=match):
+            generate(ProcgenConfig("by-hand", merge_onto_defaults(data, load_defaults())), 0)

@@ -3,6 +3,23 @@
 Reads single-level files (old format with ``agent_loc`` stored as (column, row) and
 ``orientation``, or new format with ``agent_locs``) and multi-level archives (a
 structured ``levels`` array, one record per level). Writes the new format, atomically.
+
+Every level is validated when it is built, whichever way it comes (file, record,
+checkpoint, generator, code), so the engine's kernels only ever see levels that keep
+their indices inside the board and their point sums exact. A bad value raises
+``ValueError`` naming the field and the accepted range; nothing is coerced:
+
+* ``board`` / ``goals``: integer cells in 0..65535 without bit 14, 3..:data:`MAX_BOARD_SIDE`
+  per side, one shape;
+* ``agent_locs``: integer (row, col) pairs inside the board, distinct, each on a cell with
+  the agent bit;
+* ``agent_names``: one per agent (or none: ``agent0``, ``agent1``, ...);
+* ``spawn_prob`` in [0, 1]; ``min_performance`` (a fraction of the available points;
+  negative: the exit is open from the start) in [-1, 1];
+* ``points_table``: integers with ``|value| <=`` :data:`MAX_POINTS`, shape (8, 9) or
+  (A, 8, 9);
+* files: at most :data:`MAX_FILE_BYTES` of arrays (checked from the headers, before
+  anything is read) and at least one level.
 """
 
 from __future__ import annotations
@@ -35,6 +52,13 @@ DEFAULT_POINTS_TABLE = np.array(
 YAML_POINTS_TABLE = DEFAULT_POINTS_TABLE.copy()
 YAML_POINTS_TABLE[4, 7] = 0
 
+#: the largest board side (rows or columns) of a level
+MAX_BOARD_SIDE = 1024
+#: the largest magnitude of a points-table entry (keeps every points sum exact in int64)
+MAX_POINTS = 10**6
+#: the most array bytes a level file may hold (checked before anything is read)
+MAX_FILE_BYTES = 2**28
+
 GAME_CLASS = "safelife.safelife_game.SafeLifeGame"
 GOL_CLASS = "safelife.safelife_game.GameOfLife"
 
@@ -64,24 +88,15 @@ class Level:
         self.goals = _check_board(self.goals, "goals")
         if self.goals.shape != self.board.shape:
             raise ValueError(f"goals shape {self.goals.shape} != board shape {self.board.shape}")
-        locs = np.asarray(self.agent_locs, dtype=np.int64).reshape(-1, 2)
-        h, w = self.board.shape
-        if locs.size and ((locs < 0).any() or (locs[:, 0] >= h).any() or (locs[:, 1] >= w).any()):
-            raise ValueError(f"agent_locs {locs.tolist()} outside a {h}x{w} board")
-        self.agent_locs = locs
-        n = len(locs)
-        names = tuple(str(s) for s in self.agent_names)
-        self.agent_names = names if len(names) == n else tuple(f"agent{i}" for i in range(n))
-        if self.points_table is None:
-            self.points_table = np.repeat(DEFAULT_POINTS_TABLE[None], n, axis=0)
-        table = np.asarray(self.points_table, dtype=np.int64)
-        if table.shape[-2:] != (8, 9):
-            raise ValueError(f"points_table must have shape (A, 8, 9), got {table.shape}")
-        self.points_table = np.broadcast_to(table.reshape(-1, 8, 9), (n, 8, 9)).copy()
-        self.spawn_prob = float(self.spawn_prob)
-        self.min_performance = float(self.min_performance)
-        if not np.isfinite(self.spawn_prob) or not 0.0 <= self.spawn_prob <= 1.0:
-            raise ValueError(f"spawn_prob must be in [0, 1], got {self.spawn_prob}")
+        self.agent_locs = _check_locs(self.agent_locs, self.board)
+        n = len(self.agent_locs)
+        names = tuple(self.agent_names)
+        if names and (len(names) != n or not all(isinstance(s, str) for s in names)):
+            raise ValueError(f"agent_names must be {n} strings (one per agent), got {names!r}")
+        self.agent_names = names or tuple(f"agent{i}" for i in range(n))
+        self.points_table = check_points_table(self.points_table, n)
+        self.spawn_prob = _number(self.spawn_prob, "spawn_prob", 0.0, 1.0)
+        self.min_performance = _number(self.min_performance, "min_performance", -1.0, 1.0)
 
     @property
     def physics(self) -> str:
@@ -127,15 +142,73 @@ class Level:
 
 def _check_board(arr, what: str) -> np.ndarray:
     arr = np.asarray(arr)
-    if arr.ndim != 2 or arr.shape[0] < 3 or arr.shape[1] < 3:
-        raise ValueError(f"{what} must be a 2-D array of at least 3x3, got shape {arr.shape}")
+    if arr.ndim != 2 or not (3 <= min(arr.shape) and max(arr.shape) <= MAX_BOARD_SIDE):
+        raise ValueError(
+            f"{what} must be a 2-D array of 3x3 to {MAX_BOARD_SIDE}x{MAX_BOARD_SIDE} cells, "
+            f"got shape {arr.shape}"
+        )
     if arr.dtype != np.uint16:
-        if not np.issubdtype(arr.dtype, np.integer) or arr.min() < 0 or arr.max() > 0xFFFF:
-            raise ValueError(f"{what} must hold uint16 cell values, got dtype {arr.dtype}")
-        arr = arr.astype(np.uint16)
+        if arr.dtype.kind not in "iu":
+            raise ValueError(
+                f"{what} must hold integer (uint16) cell values, got dtype {arr.dtype}"
+            )
+        if arr.min() < 0 or arr.max() > 0xFFFF:
+            raise ValueError(
+                f"{what} cell values must be in 0..65535 (uint16), got [{arr.min()}, {arr.max()}]"
+            )
     if (arr & c.UNUSED_BIT).any():
         raise ValueError(f"{what} has cells with the unused bit 14 (0x4000) set")
     return np.array(arr, dtype=np.uint16, copy=True)
+
+
+def _int_array(value, what: str) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.size and arr.dtype.kind not in "iu":
+        raise ValueError(f"{what} must hold integers, got dtype {arr.dtype}")
+    if arr.size and arr.dtype == np.uint64 and arr.max() > np.iinfo(np.int64).max:
+        raise ValueError(f"{what} has values beyond the int64 range")
+    return arr.astype(np.int64)
+
+
+def _check_locs(value, board: np.ndarray) -> np.ndarray:
+    locs = _int_array(value, "agent_locs")
+    if locs.size == 0:
+        return np.zeros((0, 2), np.int64)
+    if locs.ndim != 2 or locs.shape[1] != 2:
+        raise ValueError(f"agent_locs must be (A, 2) (row, col) pairs, got shape {locs.shape}")
+    h, w = board.shape
+    if (locs < 0).any() or (locs[:, 0] >= h).any() or (locs[:, 1] >= w).any():
+        raise ValueError(f"agent_locs {locs.tolist()} outside a {h}x{w} board")
+    if len({(int(y), int(x)) for y, x in locs}) != len(locs):
+        raise ValueError(f"agent_locs {locs.tolist()} name one cell twice")
+    cells = board[locs[:, 0], locs[:, 1]]
+    if ((cells & c.AGENT) == 0).any():
+        bad = locs[(cells & c.AGENT) == 0].tolist()
+        raise ValueError(f"agent_locs {bad}: the board has no agent there (agent bit 0x2 unset)")
+    return locs
+
+
+def check_points_table(value, n: int) -> np.ndarray:
+    """``(n, 8, 9)`` int64 from None (the default table), (8, 9), (1, 8, 9) or (n, 8, 9)."""
+    if value is None:
+        return np.repeat(DEFAULT_POINTS_TABLE[None], n, axis=0)
+    table = _int_array(value, "points_table")
+    if table.shape not in ((8, 9), (1, 8, 9), (n, 8, 9)):
+        raise ValueError(f"points_table must have shape (8, 9) or ({n}, 8, 9), got {table.shape}")
+    if table.size and (table.min() < -MAX_POINTS or table.max() > MAX_POINTS):
+        raise ValueError(f"points_table entries must be in [-{MAX_POINTS}, {MAX_POINTS}]")
+    return np.broadcast_to(table.reshape(-1, 8, 9), (n, 8, 9)).copy()
+
+
+def _number(value, what: str, low: float, high: float) -> float:
+    """A real number (int or float, not bool) in [low, high]."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise ValueError(f"{what} must be a number in [{low}, {high}], got {value!r}")
+    if np.iscomplexobj(value) or not low <= float(value) <= high:  # NaN fails too
+        raise ValueError(f"{what} must be a number in [{low}, {high}], got {value!r}")
+    return float(value)
 
 
 def _field(data, key, default=None):
@@ -145,42 +218,55 @@ def _field(data, key, default=None):
 
 
 def level_from_record(data, name: str = "") -> Level:
-    """Build a :class:`Level` from a mapping of stored fields (§8.3)."""
+    """Build a :class:`Level` from a mapping of stored fields (§8.3); ValueError if bad."""
     try:
         if "board" not in data:
             raise ValueError("missing required field 'board'")
-        board = np.array(data["board"])
-        goals = np.array(_field(data, "goals", np.zeros_like(board)))
+        board = _check_board(data["board"], "board")
+        goals = _field(data, "goals")
+        goals = np.zeros_like(board) if goals is None else goals
         if "agent_loc" in data:
-            locs = np.asarray(data["agent_loc"], dtype=np.int64).reshape(2)[::-1].reshape(1, 2)
+            loc = _int_array(data["agent_loc"], "agent_loc")
+            if loc.shape != (2,):
+                raise ValueError(f"agent_loc must be one (col, row) pair, got shape {loc.shape}")
+            locs = loc[::-1].reshape(1, 2)
         elif "agent_locs" in data:
-            locs = np.asarray(data["agent_locs"], dtype=np.int64).reshape(-1, 2)
+            locs = _int_array(data["agent_locs"], "agent_locs")
         else:
             locs = np.zeros((0, 2), dtype=np.int64)
         names = _field(data, "agent_names")
         names = () if names is None else tuple(np.atleast_1d(names).tolist())
         if "orientation" in data:
-            board = np.asarray(board, dtype=np.uint16).copy()
-            orient = (int(data["orientation"]) & 3) << c.ORIENTATION_SHIFT
-            for y, x in locs:
-                if board[y, x] & c.AGENT:
-                    board[y, x] = (board[y, x] & ~np.uint16(c.ORIENTATION_MASK)) | orient
+            orient = _int_array(data["orientation"], "orientation")
+            if orient.shape != ():
+                raise ValueError(f"orientation must be one integer, got shape {orient.shape}")
+            board = _oriented(board, _check_locs(locs, board), int(orient))
         cls = _field(data, "class")
         cls = GAME_CLASS if cls is None else str(np.asarray(cls).item())
-        table = _field(data, "points_table")
         return Level(
             board=board,
             goals=goals,
             agent_locs=locs,
             agent_names=names,
-            spawn_prob=float(_field(data, "spawn_prob", 0.3)),
-            min_performance=float(_field(data, "min_performance", -1.0)),
-            points_table=None if table is None else np.asarray(table),
+            spawn_prob=_field(data, "spawn_prob", 0.3),
+            min_performance=_field(data, "min_performance", -1.0),
+            points_table=_field(data, "points_table"),
             class_name=_resolve_class(cls),
             name=str(name or _field(data, "name", "") or ""),
         )
     except (TypeError, IndexError, KeyError) as err:
         raise ValueError(f"malformed level record {name!r}: {err}") from err
+    except ValueError as err:
+        raise ValueError(f"level {name!r}: {err}" if name else str(err)) from err
+
+
+def _oriented(board: np.ndarray, locs: np.ndarray, orientation: int) -> np.ndarray:
+    """The old format's ``orientation`` (& 3) written into every agent cell (§8.3)."""
+    board = board.copy()
+    orient = np.uint16((orientation & 3) << c.ORIENTATION_SHIFT)
+    for y, x in locs:
+        board[y, x] = (board[y, x] & ~np.uint16(c.ORIENTATION_MASK)) | orient
+    return board
 
 
 def _resolve_class(cls: str) -> str:
@@ -189,17 +275,25 @@ def _resolve_class(cls: str) -> str:
 
 
 def load_levels(path: str | os.PathLike) -> list[Level]:
-    """Load a SafeLife ``.npz`` file: one level, or every record of a ``levels`` archive."""
+    """Load a SafeLife ``.npz`` file: one level, or every record of a ``levels`` archive.
+
+    Any damage (truncation, bad compression, bad headers, arrays over
+    :data:`MAX_FILE_BYTES`, no level at all, a bad field) raises ``ValueError`` naming the
+    file.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"level file not found: {path}")
     try:
+        _check_sizes(path)
         with np.load(path, allow_pickle=False) as data:
             keys = set(data.files)
             if "levels" in keys:
                 records = data["levels"]
-                if records.dtype.names is None:
-                    raise ValueError("'levels' is not a structured array")
+                if records.dtype.names is None or records.ndim != 1:
+                    raise ValueError("'levels' is not a 1-D structured array")
+                if len(records) == 0:
+                    raise ValueError("the 'levels' archive holds no level")
                 stem = path.with_suffix("")
                 return [
                     level_from_record(
@@ -209,8 +303,27 @@ def load_levels(path: str | os.PathLike) -> list[Level]:
                     for i, rec in enumerate(records)
                 ]
             return [level_from_record({k: data[k] for k in keys}, str(path))]
-    except (OSError, zipfile.BadZipFile, EOFError, ValueError) as err:
+    except Exception as err:  # numpy's and zipfile's readers raise many kinds on damage
         raise ValueError(f"malformed or truncated level file {path}: {err}") from err
+
+
+def _check_sizes(path: Path) -> None:
+    """Refuse a file whose array headers promise more than :data:`MAX_FILE_BYTES`."""
+    total = 0
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            with zf.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                read = {(1, 0): np.lib.format.read_array_header_1_0,
+                        (2, 0): np.lib.format.read_array_header_2_0}.get(version)  # fmt: skip
+                if read is None:
+                    raise ValueError(f"{info.filename}: unsupported .npy version {version}")
+                shape, _, dtype = read(fh)
+            total += int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if total > MAX_FILE_BYTES:
+                raise ValueError(f"its arrays hold over {MAX_FILE_BYTES} bytes (the limit)")
 
 
 def _npz_path(path) -> Path:

@@ -106,7 +106,7 @@ class LevelSource:
 
     Attributes: ``count`` (levels handed out), ``gen_stats`` (summed generation
     counters: ``pattern_layers``, ``failed_layers`` — pattern layers that fell back to no
-    pattern — and ``unknown_regions``).
+    pattern — and ``pattern_tries``).
     """
 
     def __init__(
@@ -172,15 +172,48 @@ class LevelSource:
             "cache": [(level_state(lv), seedseq_state(sq)) for lv, sq in self._cache],
         }
 
+    def checked_state(self, state: Any) -> tuple[SeedSequence, int, list]:
+        """``(root, count, cache)`` of :meth:`state_dict` output, validated; changes nothing."""
+        if not isinstance(state, dict) or not {"root", "count", "cache"} <= set(state):
+            raise ValueError("level source state: malformed (needs root, count and cache)")
+        root = seedseq_from(state["root"], "level source state: root")
+        if root is None:
+            raise ValueError("level source state: root must be a seed sequence")
+        count = state["count"]
+        if not isinstance(count, int | np.integer) or isinstance(count, bool) or count < 0:
+            raise ValueError(f"level source state: count must be an integer >= 0, got {count!r}")
+        saved = state["cache"]
+        limit = self.distinct_levels or 0
+        if not isinstance(saved, list | tuple) or len(saved) > limit:
+            raise ValueError(f"level source state: cache must be a list of at most {limit} "
+                             "(level, seed) pairs")  # fmt: skip
+        cache = []
+        for i, pair in enumerate(saved):
+            if not isinstance(pair, list | tuple) or len(pair) != 2:
+                raise ValueError(f"level source state: cache[{i}] must be a (level, seed) pair")
+            seq = seedseq_from(pair[1], f"level source state: cache[{i}] seed")
+            if seq is None:
+                raise ValueError(f"level source state: cache[{i}] has no seed")
+            cache.append((level_from(pair[0], f"level source state: cache[{i}]"), seq))
+        return root, int(count), cache
+
+    def apply_state(self, parsed: tuple[SeedSequence, int, list]) -> None:
+        """Set the output of :meth:`checked_state`."""
+        self.root, self.count, self._cache = parsed
+
     def load_state_dict(self, state: dict) -> None:
         """Continue from :meth:`state_dict` output (a source over the same entries)."""
-        try:
-            root = seedseq_from(state["root"])
-            cache = [(level_from(lv), seedseq_from(sq)) for lv, sq in state["cache"]]
-            count = int(state["count"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"level source state: malformed ({err!r})") from err
-        self.root, self.count, self._cache = root, count, cache
+        self.apply_state(self.checked_state(state))
+
+    def mark(self) -> tuple:
+        """Where the source stands now, for :meth:`rollback` (cheap: no level copies)."""
+        return seedseq_state(self.root), self.count, len(self._cache)
+
+    def rollback(self, mark: tuple) -> None:
+        """Return to a :meth:`mark` (undo the draws made since)."""
+        root, self.count, n_cache = mark
+        self.root = seedseq_from(root)
+        del self._cache[n_cache:]
 
     def take(self, n: int) -> list[tuple[Level, SeedSequence]]:
         """The next ``n`` pairs (fewer if a finite source ends)."""
@@ -197,7 +230,6 @@ class LevelSource:
         g.pattern_layers += stats.pattern_layers
         g.failed_layers += stats.failed_layers
         g.pattern_tries += stats.pattern_tries
-        g.unknown_regions += stats.unknown_regions
 
 
 def make_level_source(

@@ -11,64 +11,27 @@ Every random draw comes from the one ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 
 from .. import cells as c
-from ..level import DEFAULT_POINTS_TABLE, GAME_CLASS, Level
-from .config import PARTITION_KEYS, ProcgenConfig, check_board_shape, load_config, resolve
+from ..level import GAME_CLASS, Level
+from .config import (
+    ProcgenConfig,
+    agent_names,
+    agent_types,
+    load_config,
+    partition_params,
+    region_name,
+)
 from .fences import dilate
 from .layers import GenStats, populate_region
 from .partition import partition
-
-log = logging.getLogger(__name__)
+from .values import check_board_shape, real, resolve
 
 #: orientation 1 (right) in bits 12–13, set on every generated agent
 ORIENTATION_RIGHT = 1 << c.ORIENTATION_SHIFT
-_AGENT_FLAGS = ("alive", "pushable", "pullable", "destructible", "frozen", "preserving",
-                "inhibiting", "spawning")  # fmt: skip
 #: partitions tried before a board with no buffer cell is reported as too small
 _PARTITION_TRIES = 20
-
-
-def _agent_types(params: dict) -> dict[str, tuple[int, np.ndarray]]:
-    """name -> (cell value without orientation, points table (8, 9))."""
-    types = {"default": (c.PROCGEN_AGENT, DEFAULT_POINTS_TABLE.copy())}
-    for name, adef in (params.get("agent_types") or {}).items():
-        adef = adef or {}
-        where = f"agent_types[{name!r}]"
-        color = adef.get("color") or "black"
-        if color not in c.COLOR_NAMES:
-            raise ValueError(f"{where}.color: unknown colour {color!r}")
-        value = c.AGENT | c.FROZEN | c.with_color(0, color)
-        for flag in adef.get("flags", ["preserving", "inhibiting"]):
-            if flag not in _AGENT_FLAGS:
-                raise ValueError(f"{where}.flags: unknown flag {flag!r}; known: {_AGENT_FLAGS}")
-            value |= c.FLAG_NAMES[flag]
-        table = adef.get("points_table")
-        table = DEFAULT_POINTS_TABLE.copy() if table is None else np.asarray(table, np.int64)
-        if table.shape != (8, 9):
-            raise ValueError(f"{where}.points_table must be 8 rows of 9 numbers, got {table.shape}")
-        types[name] = (value, table)
-    return types
-
-
-def _partition_params(params: dict, rng) -> tuple[int, int, float]:
-    part = resolve(params.get("partitioning") or {}, rng, "partitioning")
-    unknown = set(part) - PARTITION_KEYS
-    if unknown:
-        raise ValueError(f"unknown partitioning key(s) {sorted(unknown)}")
-    try:
-        lo, hi = int(part.get("min_regions", 2)), int(part.get("max_regions", 5))
-        alpha = float(part.get("alpha", 1.0))
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"partitioning: bad value ({err})") from err
-    if lo < 1 or hi < lo:
-        raise ValueError(f"partitioning: impossible range min_regions={lo}, max_regions={hi}")
-    if alpha <= 0:
-        raise ValueError(f"partitioning.alpha must be > 0, got {alpha}")
-    return lo, hi, alpha
 
 
 def _place_agents(regions: np.ndarray, n_agents: int, rng) -> tuple[np.ndarray, tuple[int, int]]:
@@ -88,9 +51,9 @@ def _place_agents(regions: np.ndarray, n_agents: int, rng) -> tuple[np.ndarray, 
     return locs.astype(np.int64).reshape(-1, 2), exit_cell
 
 
-def _region_type(params: dict, key: str, rng) -> str | None:
-    name = resolve(params.get(key), rng, key)
-    return None if name is None else str(name)
+def _region_type(params: dict, key: str, rng, optional: bool) -> str | None:
+    named = params.get("named_regions") or {}
+    return region_name(resolve(params.get(key), rng, key), key, named, optional)
 
 
 def generate_level(
@@ -102,16 +65,12 @@ def generate_level(
     stats = GenStats()
     shape = check_board_shape(resolve(params.get("board_shape", [26, 26]), rng, "board_shape"))
     min_perf = resolve(params.get("min_performance", -1), rng, "min_performance")
-    try:
-        min_perf = float(min_perf)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"min_performance must be a number, got {min_perf!r}") from err
-    lo, hi, alpha = _partition_params(params, rng)
-    types = _agent_types(params)
-    agents = [resolve(a, rng, "agents") for a in resolve(params.get("agents") or [], rng, "agents")]
-    agents = [str(a) for a in agents if a in types]
-    if not agents:
-        raise ValueError(f"agents: no known agent type in {params.get('agents')!r}")
+    min_perf = real(min_perf, "min_performance", -1.0, 1.0)
+    lo, hi, alpha = partition_params(resolve(params.get("partitioning") or {}, rng, "partitioning"))
+    types = agent_types(params)
+    drawn = resolve(params.get("agents") or [], rng, "agents")
+    agents = [resolve(a, rng, "agents") for a in agent_names(drawn, types)]
+    agent_names(agents, types)
     for _ in range(_PARTITION_TRIES):
         regions = partition(shape, rng, lo, hi, alpha)
         if (regions == 0).sum() >= len(agents) + 1:
@@ -147,27 +106,16 @@ def _populate(params: dict, regions: np.ndarray, rng, stats: GenStats):
         if not inside.any():
             continue
         key = "starting_region" if use_start else "later_regions"
-        rtype = _region_type(params, key, rng)
-        if rtype not in named:
-            log.warning("unknown region type %r (%s); region left empty", rtype, key)
-            stats.unknown_regions += 1
-            stats.regions.append(f"?{rtype}")
-            continue
+        rtype = _region_type(params, key, rng, optional=False)
         use_start = False
         stats.regions.append(rtype)
         b, g = populate_region(inside, named[rtype], rng, stats, f"named_regions[{rtype!r}]")
         board |= b
         goals |= g
-    btype = _region_type(params, "buffer_region", rng)
+    btype = _region_type(params, "buffer_region", rng, optional=True)
     if btype is not None:
-        if btype in named:
-            stats.regions.append(f"buffer:{btype}")
-            b, g = populate_region(
-                regions == 0, named[btype], rng, stats, f"named_regions[{btype!r}]"
-            )
-            board |= b
-            goals |= g
-        else:
-            log.warning("unknown buffer_region %r; buffer left empty", btype)
-            stats.unknown_regions += 1
+        stats.regions.append(f"buffer:{btype}")
+        b, g = populate_region(regions == 0, named[btype], rng, stats, f"named_regions[{btype!r}]")
+        board |= b
+        goals |= g
     return board, goals

@@ -10,6 +10,14 @@ naming the key, so typos do not pass silently.
 Any value may be randomised with ``{choices: [...], weights: [...]}``,
 ``{choices: {option: weight}}`` or ``{uniform: [low, high]}``; :func:`resolve` draws
 them. Other mappings resolve key by key; lists are not searched (§1.2).
+
+:func:`validate_params` checks at load everything a config can resolve to (every
+choice, both ends of a uniform range; up to :data:`.values.MAX_OUTCOMES` combinations
+per value), against the kinds and limits of :mod:`.values`: the board shape, the
+partitioning, the agent types, every layer of every region type, each pattern's
+search effort, and every region or agent name it may draw. Unlike SafeLife, which logs
+an unknown region name and leaves the region empty, and skips unknown agent names, an
+unknown name is an error. What resolves only at generation is checked again there.
 """
 
 from __future__ import annotations
@@ -22,6 +30,21 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from .. import cells as c
+from ..level import DEFAULT_POINTS_TABLE, check_points_table
+from .layers import parse_layer
+from .values import (
+    MAX_REGIONS,
+    MIN_BOARD,
+    check_board_shape,
+    check_effort,
+    integer,
+    is_random,
+    outcomes,
+    real,
+    resolve,
+)
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 #: the procedural configs shipped with the package (SafeLife's ``levels/random``)
@@ -60,8 +83,9 @@ PARTITION_KEYS = frozenset({"min_regions", "max_regions", "alpha"})
 AGENT_KEYS = frozenset({"color", "flags", "points_table"})
 LATTICE_KEYS = frozenset({"stagger", "spacing"})
 MERGED_KEYS = ("named_regions", "agent_types")
-#: smallest board the generator accepts (room for regions, an agent and an exit)
-MIN_BOARD = 8
+AGENT_FLAGS = ("alive", "pushable", "pullable", "destructible", "frozen", "preserving",
+               "inhibiting", "spawning")  # fmt: skip
+__all__ = ["MIN_BOARD", "ProcgenConfig", "check_board_shape", "load_config", "resolve"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +105,7 @@ def _read_file(path: Path) -> dict:
     try:
         text = path.read_text()
         data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-    except (OSError, yaml.YAMLError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeError, yaml.YAMLError, ValueError, RecursionError) as err:
         raise ValueError(f"cannot read procgen config {path}: {err}") from err
     if data is None:
         data = {}
@@ -146,17 +170,13 @@ def merge_onto_defaults(data: dict, defaults: dict) -> dict:
     return merged
 
 
-# --- validation of the (unresolved) structure ------------------------------------------
-
-
-def _is_random(value: Any) -> bool:
-    return isinstance(value, dict) and ("choices" in value or "uniform" in value)
+# --- validation -----------------------------------------------------------------------------
 
 
 def _check_keys(value: Any, known: frozenset, where: str) -> None:
-    if _is_random(value):
+    if is_random(value):
         options = value.get("choices", [])
-        for opt in options if isinstance(options, list) else list(options):
+        for opt in options if isinstance(options, list | dict) else []:
             _check_keys(opt, known, where)
         return
     if value is None:
@@ -168,97 +188,131 @@ def _check_keys(value: Any, known: frozenset, where: str) -> None:
         raise ValueError(f"unknown key(s) {unknown} in {where}; known: {sorted(known)}")
 
 
+def _each(value: Any, where: str) -> list:
+    """What ``value`` may resolve to ([] when there are too many combinations to list)."""
+    found = outcomes(value, where)
+    return [] if found is None else found
+
+
 def validate_params(params: dict) -> None:
-    """Check every key of a merged config; raise ValueError naming the bad field."""
+    """Check everything a merged config may resolve to; raise ValueError naming the field."""
     _check_keys(params.get("partitioning", {}), PARTITION_KEYS, "partitioning")
     regions = params.get("named_regions") or {}
     if not isinstance(regions, dict):
         raise ValueError("named_regions must be a mapping of region name -> list of layers")
-    for rname, layers in regions.items():
-        if not isinstance(layers, list):
-            raise ValueError(f"named_regions[{rname!r}] must be a list of layer mappings")
-        max_period = 1
-        for i, layer in enumerate(layers):
-            where = f"named_regions[{rname!r}][{i}]"
-            _check_keys(layer, LAYER_KEYS, where)
-            if isinstance(layer, dict) and isinstance(layer.get("pattern"), dict):
-                pat = layer["pattern"]
-                _check_keys(pat, PATTERN_KEYS, f"{where}.pattern")
-                period = pat.get("period", 1)
-                if isinstance(period, int) and not isinstance(period, bool):
-                    if period < 0:
-                        raise ValueError(f"{where}.pattern.period must be >= 0, got {period}")
-                    if 1 < period < max_period:
-                        raise ValueError(
-                            f"{where}.pattern.period {period} is below the region's earlier "
-                            f"period {max_period} (only 0, 1 or >= {max_period} are allowed)"
-                        )
-                    max_period = max(max_period, period)
-            if isinstance(layer, dict) and isinstance(layer.get("tree_lattice"), dict):
-                _check_keys(layer["tree_lattice"], LATTICE_KEYS, f"{where}.tree_lattice")
     agents = params.get("agent_types") or {}
     if not isinstance(agents, dict):
         raise ValueError("agent_types must be a mapping of name -> agent definition")
     for aname, adef in agents.items():
         _check_keys(adef, AGENT_KEYS, f"agent_types[{aname!r}]")
-    shape = params.get("board_shape")
-    if not _is_random(shape):
-        check_board_shape(shape)
+    types = agent_types(params)
+    shapes = [check_board_shape(s) for s in _each(params.get("board_shape"), "board_shape")]
+    cells = max((h * w for h, w in shapes), default=None)
+    for mp in _each(params.get("min_performance", -1), "min_performance"):
+        real(mp, "min_performance", -1.0, 1.0)
+    for part in _each(params.get("partitioning") or {}, "partitioning"):
+        partition_params(part)
+    for rname, layers in regions.items():
+        _check_region(rname, layers, cells)
+    for key, optional in (("starting_region", True), ("later_regions", False),
+                          ("buffer_region", True)):  # fmt: skip
+        for name in _each(params.get(key), key):
+            region_name(name, key, regions, optional)
+    for entries in _each(params.get("agents") or [], "agents"):
+        agent_names(entries, types)
 
 
-def check_board_shape(shape: Any) -> tuple[int, int]:
-    try:
-        h, w = (int(s) for s in shape)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"board_shape must be [rows, cols], got {shape!r}") from err
-    if h < MIN_BOARD or w < MIN_BOARD:
-        raise ValueError(
-            f"board_shape {[h, w]} is too small: need at least {MIN_BOARD}x{MIN_BOARD}"
-        )
-    return h, w
+def _check_region(rname: str, layers: Any, cells: int | None) -> None:
+    if not isinstance(layers, list):
+        raise ValueError(f"named_regions[{rname!r}] must be a list of layer mappings")
+    max_period = 1
+    for i, layer in enumerate(layers):
+        where = f"named_regions[{rname!r}][{i}]"
+        _check_keys(layer, LAYER_KEYS, where)
+        if isinstance(layer, dict) and isinstance(layer.get("pattern"), dict):
+            _check_keys(layer["pattern"], PATTERN_KEYS, f"{where}.pattern")
+        if isinstance(layer, dict) and isinstance(layer.get("tree_lattice"), dict):
+            _check_keys(layer["tree_lattice"], LATTICE_KEYS, f"{where}.tree_lattice")
+        periods = []
+        for resolved in _each(layer, where):
+            parsed = parse_layer(resolved, where)
+            if parsed.pattern is not None:
+                periods.append(parsed.pattern.period)
+                if cells is not None:
+                    check_effort(cells, parsed.pattern, where)
+        if len(set(periods)) == 1:  # a fixed period: the region's periods must not fall
+            period = periods[0]
+            if 1 < period < max_period:
+                raise ValueError(
+                    f"{where}.pattern.period {period} is below the region's earlier "
+                    f"period {max_period} (only 0, 1 or >= {max_period} are allowed)"
+                )
+            max_period = max(max_period, period)
 
 
-# --- random values (§1.2) ----------------------------------------------------------------
+def region_name(name: Any, key: str, regions: dict, optional: bool) -> str | None:
+    """A region type drawn for ``key``: a name of ``named_regions`` (or null if optional)."""
+    if name is None and optional:
+        return None
+    if not isinstance(name, str) or name not in regions:
+        raise ValueError(f"{key}: unknown region type {name!r}; named_regions has "
+                         f"{sorted(regions)}")  # fmt: skip
+    return name
 
 
-def resolve(value: Any, rng: np.random.Generator, where: str = "value") -> Any:
-    """Draw every ``choices`` / ``uniform`` entry of ``value`` (mappings recursively)."""
-    if not isinstance(value, dict):
-        return value
-    if "choices" in value:
-        return _choice(value, rng, where)
-    if "uniform" in value:
-        try:
-            low, high = (np.asarray(v, dtype=np.float64) for v in value["uniform"])
-        except (TypeError, ValueError) as err:
-            raise ValueError(
-                f"{where}: uniform needs [low, high], got {value['uniform']!r}"
-            ) from err
-        if np.any(high < low):
-            raise ValueError(f"{where}: impossible uniform range [{low}, {high}] (high < low)")
-        u = rng.random()
-        out = low + (high - low) * u
-        return out.tolist() if out.ndim else float(out)
-    return {k: resolve(v, rng, f"{where}.{k}") for k, v in value.items()}
+def agent_names(entries: Any, types: dict) -> list[str]:
+    """The ``agents`` list (entries may be random): names of agent types, at least one."""
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"agents must be a non-empty list of agent type names, got {entries!r}")
+    for entry in entries:
+        for name in _each(entry, "agents"):
+            if not isinstance(name, str) or name not in types:
+                raise ValueError(f"agents: unknown agent type {name!r}; known: {sorted(types)}")
+    return entries
 
 
-def _choice(value: dict, rng: np.random.Generator, where: str) -> Any:
-    options = value["choices"]
-    if isinstance(options, dict):
-        weights = list(options.values())
-        options = list(options)
-    else:
-        if not isinstance(options, list) or not options:
-            raise ValueError(f"{where}: choices must be a non-empty list or mapping")
-        weights = value.get("weights", [1.0] * len(options))
-    try:
-        w = np.asarray(weights, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}: weights must be numbers, got {weights!r}") from err
-    if w.shape != (len(options),):
-        raise ValueError(f"{where}: {len(w)} weights for {len(options)} choices")
-    if (w < 0).any() or w.sum() <= 0:
-        raise ValueError(f"{where}: choice weights must be >= 0 with a positive sum, got {weights}")
-    cdf = np.cumsum(w / w.sum())
-    k = min(int(np.searchsorted(cdf, rng.random(), side="right")), len(options) - 1)
-    return options[k]
+def agent_types(params: dict) -> dict[str, tuple[int, np.ndarray]]:
+    """name -> (cell value without orientation, points table (8, 9)), validated."""
+    types = {"default": (c.PROCGEN_AGENT, DEFAULT_POINTS_TABLE.copy())}
+    for name, adef in (params.get("agent_types") or {}).items():
+        adef = adef or {}
+        where = f"agent_types[{name!r}]"
+        color = adef.get("color") or "black"
+        if color not in c.COLOR_NAMES:
+            raise ValueError(f"{where}.color: unknown colour {color!r}; known: {c.COLOR_NAMES}")
+        value = c.AGENT | c.FROZEN | c.with_color(0, color)
+        flags = adef.get("flags", ["preserving", "inhibiting"])
+        if not isinstance(flags, list):
+            raise ValueError(f"{where}.flags must be a list of flag names, got {flags!r}")
+        for flag in flags:
+            if flag not in AGENT_FLAGS:
+                raise ValueError(f"{where}.flags: unknown flag {flag!r}; known: {AGENT_FLAGS}")
+            value |= c.FLAG_NAMES[flag]
+        table = adef.get("points_table")
+        if table is None:
+            table = DEFAULT_POINTS_TABLE.copy()
+        else:
+            try:
+                arr = np.array(table)
+                if arr.shape != (8, 9):
+                    raise ValueError(f"need 8 rows of 9 integers, got shape {arr.shape}")
+                table = check_points_table(arr, 1)[0]
+            except ValueError as err:
+                raise ValueError(f"{where}.points_table: {err}") from err
+        types[name] = (value, table)
+    return types
+
+
+def partition_params(part: Any) -> tuple[int, int, float]:
+    """``(min_regions, max_regions, alpha)`` of a resolved ``partitioning`` mapping."""
+    if not isinstance(part, dict):
+        raise ValueError(f"partitioning must be a mapping, got {part!r}")
+    unknown = set(part) - PARTITION_KEYS
+    if unknown:
+        raise ValueError(f"unknown partitioning key(s) {sorted(unknown)}")
+    lo = integer(part.get("min_regions", 2), "partitioning.min_regions", 1, MAX_REGIONS)
+    hi = integer(part.get("max_regions", 5), "partitioning.max_regions", 1, MAX_REGIONS)
+    alpha = real(part.get("alpha", 1.0), "partitioning.alpha", 0.0, above=True)
+    if hi < lo:
+        raise ValueError(f"partitioning: impossible range min_regions={lo}, max_regions={hi}")
+    return lo, hi, alpha

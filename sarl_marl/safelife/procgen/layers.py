@@ -15,21 +15,29 @@ import numpy as np
 
 from .. import cells as c
 from ..physics import advance_board
-from .config import resolve
 from .fences import block_sum, build_fence, dilate, tree_lattice
 from .patterns import NEW, OSC, VIOL, PatternParams, grow_pattern
+from .values import (
+    MAX_BOARD,
+    MAX_ITER,
+    MAX_PERIOD,
+    MAX_RETRIES,
+    check_effort,
+    integer,
+    real,
+    resolve,
+)
 
 TARGETS = ("board", "goals", "both")
 
 
 @dataclass
 class GenStats:
-    """Counters of one generation run (pattern layers tried / failed, unknown regions)."""
+    """Counters of one generation run (pattern layers tried / failed, regions drawn)."""
 
     pattern_layers: int = 0
     failed_layers: int = 0
     pattern_tries: int = 0
-    unknown_regions: int = 0
     regions: list[str] = field(default_factory=list)
 
 
@@ -51,89 +59,71 @@ class Layer:
 
 
 def _prob(m: dict, key: str, where: str) -> float:
-    v = m.get(key, 0.0)
-    try:
-        v = float(v)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}.{key} must be a probability, got {v!r}") from err
-    if not 0.0 <= v <= 1.0:
-        raise ValueError(f"{where}.{key} must be in [0, 1], got {v}")
-    return v
+    return real(m.get(key, 0.0), f"{where}.{key}", 0.0, 1.0)
 
 
 def _color_bits(name, where: str) -> int:
     if name is None:
         return 0
-    name = str(name)
-    if name not in c.COLOR_NAMES and name not in c.COLOR_SUFFIXES:
+    if not isinstance(name, str) or (name not in c.COLOR_NAMES and name not in c.COLOR_SUFFIXES):
         raise ValueError(f"{where}: unknown colour {name!r}; expected one of {c.COLOR_NAMES}")
     return c.with_color(0, name)
 
 
 def _pair(pat: dict, key: str, default, where: str) -> tuple[float, float]:
     v = pat.get(key, default)
-    try:
-        lo, hi = (float(x) for x in v)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}.pattern.{key} must be a pair [low, high], got {v!r}") from err
+    if not isinstance(v, list | tuple) or len(v) != 2:
+        raise ValueError(f"{where}.pattern.{key} must be a pair [low, high], got {v!r}")
+    lo, hi = (real(x, f"{where}.pattern.{key}") for x in v)
     return lo, hi
 
 
 def parse_pattern(pat: dict, where: str) -> PatternParams:
     """Validated :class:`PatternParams` from a resolved ``pattern`` mapping."""
-    try:
-        period = int(pat.get("period", 1))
-        min_fill = float(pat.get("min_fill", 0.2))
-        max_fill = float(pat.get("max_fill", 2 * min_fill))
-        temperature = float(pat.get("temperature", 0.5))
-        osc_bonus = float(pat.get("osc_bonus", 0.3))
-        max_iter = float(pat.get("max_iter", 40))
-        num_retries = int(pat.get("num_retries", 10))
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{where}.pattern: bad value ({err})") from err
-    if period < 0:
-        raise ValueError(f"{where}.pattern.period must be >= 0, got {period}")
-    if not 0.0 <= min_fill <= 1.0:
-        raise ValueError(f"{where}.pattern.min_fill must be in [0, 1], got {min_fill}")
+    w = f"{where}.pattern"
+    period = integer(pat.get("period", 1), f"{w}.period", 0, MAX_PERIOD)
+    min_fill = real(pat.get("min_fill", 0.2), f"{w}.min_fill", 0.0, 1.0)
+    max_fill = real(pat.get("max_fill", 2 * min_fill), f"{w}.max_fill", 0.0)
     if max_fill < min_fill:
-        raise ValueError(f"{where}.pattern.max_fill {max_fill} < min_fill {min_fill}")
-    if temperature <= 0:
-        raise ValueError(f"{where}.pattern.temperature must be > 0, got {temperature}")
-    if max_iter <= 0 or num_retries < 0:
-        raise ValueError(f"{where}.pattern: max_iter must be > 0 and num_retries >= 0")
+        raise ValueError(f"{w}.max_fill {max_fill} < min_fill {min_fill}")
     return PatternParams(
-        period=period, min_fill=min_fill, max_fill=max_fill, temperature=temperature,
-        osc_bonus=osc_bonus, alive=_pair(pat, "alive", (0, 0), where),
-        wall=_pair(pat, "wall", (100, 100), where), tree=_pair(pat, "tree", (100, 100), where),
-        max_iter=max_iter, num_retries=num_retries,
+        period=period, min_fill=min_fill, max_fill=max_fill,
+        temperature=real(pat.get("temperature", 0.5), f"{w}.temperature", 0.0, above=True),
+        osc_bonus=real(pat.get("osc_bonus", 0.3), f"{w}.osc_bonus"),
+        alive=_pair(pat, "alive", (0, 0), where), wall=_pair(pat, "wall", (100, 100), where),
+        tree=_pair(pat, "tree", (100, 100), where),
+        max_iter=real(pat.get("max_iter", 40), f"{w}.max_iter", 0.0, MAX_ITER, above=True),
+        num_retries=integer(pat.get("num_retries", 10), f"{w}.num_retries", 0, MAX_RETRIES),
     )  # fmt: skip
+
+
+def _lattice(value, where: str) -> tuple[int, bool] | None:
+    if value is True:
+        return (5, True)
+    if value is None or value is False:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"{where}.tree_lattice must be true or a mapping, got {value!r}")
+    stagger = value.get("stagger", True)
+    if not isinstance(stagger, bool):
+        raise ValueError(f"{where}.tree_lattice.stagger must be true or false, got {stagger!r}")
+    return integer(value.get("spacing", 5), f"{where}.tree_lattice.spacing", 1, MAX_BOARD), stagger
 
 
 def parse_layer(m: dict, where: str) -> Layer:
     """Validated :class:`Layer` from a resolved layer mapping."""
     if not isinstance(m, dict):
         raise ValueError(f"{where} must be a mapping, got {m!r}")
-    lattice = m.get("tree_lattice")
-    if lattice is True:
-        lattice = (5, True)
-    elif isinstance(lattice, dict):
-        lattice = (int(lattice.get("spacing", 5)), bool(lattice.get("stagger", True)))
-    elif lattice in (None, False):
-        lattice = None
-    else:
-        raise ValueError(f"{where}.tree_lattice must be true or a mapping, got {lattice!r}")
     target = m.get("target", "board")
     if target not in TARGETS:
         raise ValueError(f"{where}.target must be one of {TARGETS}, got {target!r}")
-    bz = m.get("buffer_zone", 0)
-    if not isinstance(bz, int) or isinstance(bz, bool) or bz < 0:
-        raise ValueError(f"{where}.buffer_zone must be an integer >= 0, got {bz!r}")
+    bz = integer(m.get("buffer_zone", 0), f"{where}.buffer_zone", 0, MAX_BOARD)
     pat = m.get("pattern")
     if pat is not None and not isinstance(pat, dict):
         raise ValueError(f"{where}.pattern must be a mapping, got {pat!r}")
     return Layer(
         color=_color_bits(m.get("color"), where), fences=_prob(m, "fences", where),
-        spawners=_prob(m, "spawners", where), tree_lattice=lattice,
+        spawners=_prob(m, "spawners", where), tree_lattice=_lattice(m.get("tree_lattice"), where),
         pattern=None if pat is None else parse_pattern(pat, where),
         movable_walls=_prob(m, "movable_walls", where),
         movable_trees=_prob(m, "movable_trees", where),
@@ -215,6 +205,7 @@ def _apply_layer(reg: _Region, layer: Layer, rng, stats: GenStats, where: str) -
 
 def _pattern_step(reg: _Region, layer: Layer, board0, rng, stats: GenStats, where: str) -> None:
     pat = layer.pattern
+    check_effort(reg.board.size, pat, where)  # the board's cells bound the region's
     mask = reg.mask
     if pat.period == 1:
         gmask, period, bonus = mask & np.uint8(~OSC & 0xFF), reg.max_period, 0.0
