@@ -21,12 +21,14 @@ from dataclasses import fields, replace
 
 import numpy as np
 
-from . import _episodes
+from . import _episodes, _state
 from . import _rewards_glue as rg
+from ._args import check_core_args
 from ._episodes import Episode, Shaping
-from ._levels import LevelStream, dealt, parse_levels
+from ._levels import LevelStream, dealt, parse_levels, root_seed
 from .safelife import engine, serial
 from .safelife.observe import TRAINING_CHANNELS, check_view, observe
+from .safelife.procgen.values import check_board_shape, is_random
 
 NUM_ACTIONS = 9
 
@@ -55,28 +57,20 @@ class Core:
     def __init__(self, num_envs: int, agents, task, seed, *, rewards, baseline, shaping,
                  view_shape, channels, time_limit, side_effects, autoreset,
                  physics_mode="auto", remove_white_goals=True, deal=(0, None)) -> None:  # fmt: skip
-        if int(num_envs) < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        self.agents = tuple(str(a) for a in agents)
-        if not self.agents or len(set(self.agents)) != len(self.agents):
-            raise ValueError(f"agents must be distinct names, got {agents!r}")
-        if int(time_limit) < 1:
-            raise ValueError(f"time_limit must be >= 1, got {time_limit}")
+        self.N, self.agents, self.time_limit, (first, of), flags = check_core_args(
+            num_envs, agents, time_limit, deal, side_effects=side_effects, autoreset=autoreset,
+            remove_white_goals=remove_white_goals,
+        )  # fmt: skip
         check_view(view_shape, channels)
-        self.N, self.A = int(num_envs), len(self.agents)
+        self.A = len(self.agents)
         self.B = self.N * self.A
         self.view_shape = (int(view_shape[0]), int(view_shape[1]))
         self.channels = None if channels is None else tuple(int(ch) for ch in channels)
-        self.time_limit = int(time_limit)
-        self.side_effects = bool(side_effects)
-        self.autoreset = bool(autoreset)
-        self.remove_white_goals = bool(remove_white_goals)
+        self.side_effects, self.autoreset = flags["side_effects"], flags["autoreset"]
+        self.remove_white_goals = flags["remove_white_goals"]
         self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(**(shaping or {}))
         self._channels(rewards, baseline)
-        # fixed levels are dealt: env n is env deal[0] + n of deal[1] (default N) envs
-        first, of = int(deal[0]), int(deal[1] or self.N)
-        if not (0 <= first and first + self.N <= of):
-            raise ValueError(f"deal must place {self.N} envs among {of}, got {deal}")
+        # fixed levels are dealt: env n is env first + n of `of` (default N) envs
         entries = parse_levels(task)
         check_entries(entries)
         self.streams = [
@@ -100,6 +94,8 @@ class Core:
 
     # --- construction -------------------------------------------------------------
     def _channels(self, rewards, baseline) -> None:
+        if rewards is not None and not isinstance(rewards, dict):
+            raise ValueError(f"rewards must be a dict {{agent: reward}}, got {rewards!r}")
         given = {} if rewards is None else dict(rewards)
         unknown = set(given) - set(self.agents)
         if unknown:
@@ -147,6 +143,9 @@ class Core:
         """Change shaping options between steps (schedules). ``min_performance_fraction``
         applies from the next reset on. ``impact_penalty`` can change only if the impact
         penalty was on at construction (its baseline must start at a reset)."""
+        self._apply_shaping(self._checked_shaping(values))
+
+    def _checked_shaping(self, values: dict) -> Shaping:
         unknown = set(values) - {f.name for f in fields(Shaping)}
         if unknown:
             raise ValueError(f"unknown shaping option(s) {sorted(unknown)}")
@@ -159,6 +158,9 @@ class Core:
         for name in ("movement_period", "impact_baseline", "impact_schedulable"):
             if getattr(new, name) != getattr(self.shaping, name):
                 raise ValueError(f"{name} cannot change after construction")
+        return new
+
+    def _apply_shaping(self, new: Shaping) -> None:
         self.shaping = new
         self._calls = [c if c[3] is None else (*c[:3], new.impact_penalty) for c in self._calls]
 
@@ -180,23 +182,9 @@ class Core:
         }  # fmt: skip
 
     def load_state_dict(self, data: dict) -> None:
-        """Restore :meth:`state_dict` output into an env built with the same arguments."""
-        try:
-            serial.load_game_state(self.state, data["game"])
-            serial.restore_arrays(self.ep, data["episode"], self._EP_ARRAYS, "episode")
-            self.over = np.array(data["over"], bool)
-            self.level_seeds = [serial.seedseq_from(s) for s in data["level_seeds"]]
-            if len(data["streams"]) != self.N or set(data["baselines"]) != set(self.baselines):
-                raise ValueError("env state: made by an env with other arguments")
-            for stream, st in zip(self.streams, data["streams"], strict=True):
-                stream.load_state_dict(st)
-            for k, b in self.baselines.items():
-                saved = data["baselines"][k]
-                serial.restore_arrays(b, saved, ("board", "agent_locs"), f"baseline {k}")
-                b.rngs = [serial.generator_from(g) for g in saved["rngs"]]
-            self.set_shaping(**data["shaping"])
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"env state: malformed ({err!r})") from err
+        """Restore :meth:`state_dict` output into an env built with the same arguments.
+        Everything is validated before anything is set: a bad field leaves the env as it was."""
+        _state.apply_state(self, _state.checked_state(self, data))
         self.obs = self._observe()
 
     def __getstate__(self) -> dict:
@@ -227,17 +215,30 @@ class Core:
         return (np.asarray(envs)[:, None] * self.A + np.arange(self.A)).reshape(-1)
 
     def reset(self, envs=None, seeds=None) -> None:
-        """Load the next level of each env in ``envs`` (all by default) on all its copies."""
+        """Load the next level of each env in ``envs`` (all by default) on all its copies.
+        Seeds are checked first and a failed draw undoes the others: a refused call
+        changes nothing."""
         envs = np.arange(self.N) if envs is None else np.asarray(envs, dtype=np.int64)
+        roots = None
         if seeds is not None:
-            for n, s in zip(envs, seeds, strict=True):
-                self.streams[n].reseed(s)
-        drawn = [self.streams[n].next() for n in envs]
-        self._check_levels([lv for lv, _ in drawn])
-        idx = self.boards_of(envs)
-        levels = [lv for lv, _ in drawn for _ in range(self.A)]
-        seqs = [sq for _, sq in drawn for _ in range(self.A)]
-        engine.reset_boards(self.state, idx, levels, seqs)
+            if len(seeds) != len(envs):
+                raise ValueError(f"seed: expected {len(envs)} per-env seeds, got {len(seeds)}")
+            roots = [root_seed(s) for s in seeds]
+        marks = [self.streams[n].mark() for n in envs]
+        try:
+            for n, root in zip(envs, roots or [None] * len(envs), strict=True):
+                if root is not None:
+                    self.streams[n].reseed(root)
+            drawn = [self.streams[n].next() for n in envs]
+            self._check_levels([lv for lv, _ in drawn])
+            idx = self.boards_of(envs)
+            levels = [lv for lv, _ in drawn for _ in range(self.A)]
+            seqs = [sq for _, sq in drawn for _ in range(self.A)]
+            engine.reset_boards(self.state, idx, levels, seqs)  # checks all before loading
+        except BaseException:
+            for n, mark in zip(envs, marks, strict=True):
+                self.streams[n].rollback(mark)
+            raise
         for n, (_, sq) in zip(envs, drawn, strict=True):
             self.level_seeds[n] = sq
         self.over[envs] = False
@@ -394,12 +395,12 @@ def check_entries(entries) -> None:
             shapes.setdefault(tuple(e.level.shape), f"level {e.level.name!r}")
             continue
         shape = e.config.params.get("board_shape", [26, 26])
-        if isinstance(shape, dict):
+        if is_random(shape):
             raise ValueError(
                 f"procgen config {e.config.name!r} draws board_shape at random ({shape!r}); "
                 "an env plays one board size"
             )
-        shapes.setdefault(tuple(int(x) for x in shape), f"procgen config {e.config.name!r}")
+        shapes.setdefault(check_board_shape(shape), f"procgen config {e.config.name!r}")
     if len(shapes) > 1:
         found = ", ".join(f"{h}x{w} ({src})" for (h, w), src in shapes.items())
         raise ValueError(f"levels must all have one board size, got {found}")

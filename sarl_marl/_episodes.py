@@ -14,6 +14,8 @@ from .safelife import side_effects as side_effects_mod
 #: ``side_effect`` and ``score`` of an episode whose side effect is not computed yet
 #: (real side effects are >= 0).
 NOT_YET = -1.0
+#: the longest ``movement_period`` (steps of location history kept per board)
+MAX_MOVEMENT_PERIOD = 1000
 
 
 @dataclass(frozen=True)
@@ -30,16 +32,30 @@ class Shaping:
 
     def __post_init__(self) -> None:
         for name in ("movement_penalty", "exit_bonus", "impact_penalty"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
-        if int(self.movement_period) < 1:
-            raise ValueError(f"movement_period must be >= 1, got {self.movement_period}")
-        if not 0.0 <= self.min_performance_fraction <= 1.0:
+            _finite(getattr(self, name), name)
+        period = self.movement_period
+        if (not isinstance(period, int | np.integer) or isinstance(period, bool | np.bool_)
+                or not 1 <= period <= MAX_MOVEMENT_PERIOD):  # fmt: skip
+            raise ValueError(
+                f"movement_period must be an integer in 1..{MAX_MOVEMENT_PERIOD}, got {period!r}"
+            )
+        if not 0.0 <= _finite(self.min_performance_fraction, "min_performance_fraction") <= 1.0:
             raise ValueError(
                 f"min_performance_fraction must be in [0, 1], got {self.min_performance_fraction}"
             )
         if self.impact_baseline not in rg.BASELINES:
             raise ValueError(f"impact_baseline must be one of {rg.BASELINES}")
+        if not isinstance(self.impact_schedulable, bool | np.bool_):
+            raise ValueError(
+                f"impact_schedulable must be True or False, got {self.impact_schedulable!r}"
+            )
+
+
+def _finite(value, name: str) -> float:
+    ok = isinstance(value, int | float | np.integer | np.floating)
+    if not ok or isinstance(value, bool | np.bool_) or not np.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
 
 
 @dataclass

@@ -65,11 +65,34 @@ class LevelStream:
     def next(self):
         return self.source.next()
 
+    def mark(self) -> tuple:
+        """Where the stream stands, for :meth:`rollback` (also across a :meth:`reseed`)."""
+        return self.source, self.source.mark()
+
+    def rollback(self, mark: tuple) -> None:
+        """Undo the draws and reseeds made since :meth:`mark`."""
+        self.source, at = mark
+        self.source.rollback(at)
+
     def state_dict(self) -> dict:
         return self.source.state_dict()
 
-    def load_state_dict(self, state: dict) -> None:
+    def checked_state(self, state, shape: tuple[int, int] | None = None) -> tuple:
+        """:meth:`load_state_dict`'s input, validated (its cached levels of board ``shape``
+        with one agent); changes nothing."""
         try:
-            self.source.load_state_dict(state)
+            parsed = self.source.checked_state(state)
         except ValueError as err:
             raise ValueError(f"env state: malformed level stream ({err})") from err
+        for i, (lv, _) in enumerate(parsed[2]):
+            if (shape is not None and lv.shape != tuple(shape)) or len(lv.agent_locs) != 1:
+                raise ValueError(f"env state: level stream cache[{i}] is {lv.shape} with "
+                                 f"{len(lv.agent_locs)} agents; this env plays {shape} with 1")  # fmt: skip
+        return parsed
+
+    def apply_state(self, parsed: tuple) -> None:
+        """Set the output of :meth:`checked_state`."""
+        self.source.apply_state(parsed)
+
+    def load_state_dict(self, state: dict, shape: tuple[int, int] | None = None) -> None:
+        self.apply_state(self.checked_state(state, shape))

@@ -13,6 +13,7 @@ import gymnasium
 import numpy as np
 
 from ._core import Core, Shaping
+from ._levels import root_seed
 from ._registration import TASKS, gym_id
 from .safelife.observe import DEFAULT_VIEW, TRAINING_CHANNELS
 from .vector import RENDER_MODES, check_render_mode, make_spaces
@@ -73,6 +74,8 @@ class SafeLifeGymEnv(gymnasium.Env):
         self.observation_space, self.action_space = make_spaces(view_shape, channels)
 
     def reset(self, *, seed=None, options: dict | None = None):
+        if seed is not None:
+            root_seed(seed)  # a bad seed is refused before anything changes
         super().reset(seed=seed)
         self._core.reset(None, None if seed is None else [seed])
         obs = self._core.obs = self._core._observe()

@@ -243,8 +243,11 @@ class SafeLifeParallelEnv(ParallelEnv):
         (``agents`` too: the agents whose copies are still live)."""
         if not isinstance(state, dict) or "np_random" not in state:
             raise ValueError("env state: malformed (no 'np_random')")
-        self._core.load_state_dict(state)
-        self.np_random = serial.generator_from(state["np_random"])
+        rng = serial.generator_from(state["np_random"], "env state: np_random")
+        if rng is None:
+            raise ValueError("env state: np_random must be a generator state")
+        self._core.load_state_dict(state)  # validates everything before it changes anything
+        self.np_random = rng
         live = self._core.state.active[:, 0]
         self.agents = [a for a in self.possible_agents if live[self._index[a]]]
 

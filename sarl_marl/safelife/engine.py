@@ -31,7 +31,14 @@ DEFAULT_TIME_LIMIT = 1000
 
 @dataclass
 class GameState:
-    """Batched game state. Shapes: B boards, A agents, H×W cells, E exits (padded)."""
+    """Batched game state. Shapes: B boards, A agents, H×W cells, E exits (padded).
+
+    The compiled kernels index boards with ``agent_locs``, ``exit_locs`` and
+    ``n_exits`` without bounds checks, so a state must come from :func:`init_state`
+    (validated levels), :func:`step` (which keeps every location on the board) or
+    ``serial.load_game_state`` (which validates every field first); do not set these
+    fields by hand.
+    """
 
     board: np.ndarray  # (B, H, W) uint16
     goals: np.ndarray  # (B, H, W) uint16
@@ -167,12 +174,18 @@ def reset_boards(state: GameState, idx, levels: Sequence[Level], seeds: Sequence
             f"reset_boards: {len(idx)} boards, {len(levels)} levels, {len(seeds)} seeds"
         )
     h, w = state.board.shape[1:]
-    for b, lv, seed in zip(idx, levels, seeds, strict=True):
+    for lv in levels:  # all checked before any board changes
+        if not isinstance(lv, Level):
+            raise ValueError(f"reset_boards needs Level objects, got {type(lv).__name__}")
         if lv.shape != (h, w) or len(lv.agent_locs) != state.num_agents:
             raise ValueError(
                 f"level {lv.name!r} does not fit this batch ({h}x{w}, {state.num_agents} agents)"
             )
-        _load_one(state, int(b), lv, _as_rng(seed))
+    if len(idx) and (idx.min() < 0 or idx.max() >= state.batch_size):
+        raise ValueError(f"reset_boards: board indices must be in 0..{state.batch_size - 1}")
+    rngs = [_as_rng(seed) for seed in seeds]
+    for b, lv, rng in zip(idx, levels, rngs, strict=True):
+        _load_one(state, int(b), lv, rng)
     _refresh_counts(state, idx)
     state.initial_counts[idx] = state.counts[idx]
     _available_points(state, idx)

@@ -1,7 +1,9 @@
 """Egocentric observations (spec §5): recentred views with exits pushed to the edge.
 
 ``observe(state)`` returns ``(B, A, h, w, C)`` uint8 bit planes (or raw ``uint32``
-words with ``channels=None``). It reads the state and never changes it.
+words with ``channels=None``). It reads the state and never changes it. Its kernels
+index the board with the state's exit locations unchecked: states come only from
+validated paths (see ``engine.GameState``). Views are 1..:data:`MAX_VIEW` cells a side.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ DEFAULT_CHANNELS: tuple[int, ...] = tuple(range(16)) + (25, 26, 27)
 #: SafeLife's training setup (``training/env_factory.py``): 15 channels, §5.3.
 TRAINING_CHANNELS: tuple[int, ...] = (0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 25, 26, 27, 12, 13)
 DEFAULT_VIEW = (25, 25)
+#: the largest view side (rows or columns)
+MAX_VIEW = 255
 
 
 @numba.njit(cache=True, nogil=True, _nrt=False)
@@ -179,12 +183,20 @@ def _plane_tables(channels: tuple[int, ...], remove_white_goals: bool, wide: boo
     return tuple(tables)
 
 
+def _ints(values, low: int, high: int) -> bool:
+    """``values`` is a sequence (not a string) of ints (not bools) in ``[low, high]``."""
+    if isinstance(values, str | bytes) or not isinstance(values, Sequence | np.ndarray):
+        return False
+    return all(isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
+               and low <= v <= high for v in values)  # fmt: skip
+
+
 def check_view(view_shape: Sequence[int], channels: Sequence[int] | None) -> None:
-    if len(view_shape) != 2 or min(view_shape) < 1:
-        raise ValueError(f"view_shape must be two positive ints, got {tuple(view_shape)}")
-    if channels is not None:
-        if len(channels) == 0 or any(not 0 <= int(ch) < 32 for ch in channels):
-            raise ValueError(f"channels must be bit indices in 0..31, got {tuple(channels)}")
+    """Two integer view sides in 1..:data:`MAX_VIEW`; channels: bit indices 0..31."""
+    if not _ints(view_shape, 1, MAX_VIEW) or len(view_shape) != 2:
+        raise ValueError(f"view_shape must be two integers in 1..{MAX_VIEW}, got {view_shape!r}")
+    if channels is not None and (not _ints(channels, 0, 31) or len(channels) == 0):
+        raise ValueError(f"channels must be bit indices in 0..31, got {channels!r}")
 
 
 def observe(

@@ -2,6 +2,10 @@
 
 Each kernel works in place on a batch of ``(B, H, W)`` boards; the engine calls them
 in the order SafeLife's env does. Nothing here allocates per call.
+
+The kernels do not check bounds: the locations and exit counts they index with come
+only from validated paths (levels are checked when built, moves wrap around the board,
+restored states pass ``serial.validate_game_state``). See ``engine.GameState``.
 """
 
 from __future__ import annotations
@@ -20,7 +24,10 @@ _DX = np.array([0, 1, 0, -1], dtype=np.int64)
 
 @numba.njit(cache=True, nogil=True, _nrt=False)
 def _one_action(board, locs, a, action):
-    """Agent ``a`` of one board performs ``action`` (1..8), §3.2."""
+    """Agent ``a`` of one board performs ``action`` (1..8), §3.2.
+
+    ``locs[a]`` must be on the board (unchecked; see the module docstring): moves wrap,
+    so a location that starts on the board stays there."""
     h, w = board.shape
     y0, x0 = locs[a, 0], locs[a, 1]
     p0 = board[y0, x0]
@@ -122,7 +129,9 @@ def _alive_counts(boards, goals, idx, table, out, acc):
 def exits_and_points(board, locs, counts, c0, table, required, exit_locs, n_exits, idx, points):
     """Exit permissions and exit cells (§4.5), then points ``P = Σ T·C + E`` (§4.3).
 
-    Works in place on boards ``idx``; writes ``points[b, a]``.
+    Works in place on boards ``idx``; writes ``points[b, a]``. Unchecked (see the module
+    docstring): ``locs`` and ``exit_locs[b, :n_exits[b]]`` on the board, ``n_exits[b]``
+    at most ``exit_locs.shape[1]``.
     """
     na = locs.shape[1]
     for b in idx:
