@@ -242,6 +242,8 @@ def level_from_record(data, name: str = "") -> Level:
                 raise ValueError(f"orientation must be one integer, got shape {orient.shape}")
             board = _oriented(board, _check_locs(locs, board), int(orient))
         cls = _field(data, "class")
+        if cls is not None and (np.asarray(cls).shape != () or np.asarray(cls).dtype.kind != "U"):
+            raise ValueError(f"class must be one string (a class name), got {cls!r}")
         cls = GAME_CLASS if cls is None else str(np.asarray(cls).item())
         return Level(
             board=board,
@@ -289,22 +291,25 @@ def load_levels(path: str | os.PathLike) -> list[Level]:
         with np.load(path, allow_pickle=False) as data:
             keys = set(data.files)
             if "levels" in keys:
-                records = data["levels"]
-                if records.dtype.names is None or records.ndim != 1:
-                    raise ValueError("'levels' is not a 1-D structured array")
-                if len(records) == 0:
-                    raise ValueError("the 'levels' archive holds no level")
-                stem = path.with_suffix("")
-                return [
-                    level_from_record(
-                        {k: rec[k] for k in records.dtype.names},
-                        f"{stem}/{rec['name']}" if "name" in records.dtype.names else f"{stem}/{i}",
-                    )
-                    for i, rec in enumerate(records)
-                ]
+                return levels_from_archive(data["levels"], path.with_suffix(""))
             return [level_from_record({k: data[k] for k in keys}, str(path))]
     except Exception as err:  # numpy's and zipfile's readers raise many kinds on damage
         raise ValueError(f"malformed or truncated level file {path}: {err}") from err
+
+
+def levels_from_archive(records: np.ndarray, stem: str | os.PathLike) -> list[Level]:
+    """The levels of a ``levels`` archive's structured array; record ``k`` is named
+    ``<stem>/<its name field>`` (``<stem>/<k>`` without one)."""
+    if records.dtype.names is None or records.ndim != 1:
+        raise ValueError("'levels' is not a 1-D structured array")
+    if len(records) == 0:
+        raise ValueError("the 'levels' archive holds no level")
+    named = "name" in records.dtype.names
+    return [
+        level_from_record({k: rec[k] for k in records.dtype.names},
+                          f"{stem}/{rec['name']}" if named else f"{stem}/{i}")
+        for i, rec in enumerate(records)
+    ]  # fmt: skip
 
 
 def _check_sizes(path: Path) -> None:
@@ -341,6 +346,15 @@ def save_level(level: Level, path: str | os.PathLike) -> Path:
 
 def save_levels(levels: list[Level], path: str | os.PathLike) -> Path:
     """Save levels as a multi-level archive: a structured ``levels`` array (§8.4)."""
+    arr = levels_array(levels)
+    path = _npz_path(path)
+    with atomic_write(path) as fh:
+        np.savez_compressed(fh, levels=arr)
+    return path
+
+
+def levels_array(levels: list[Level]) -> np.ndarray:
+    """The structured ``levels`` array of an archive: one record per level (§8.4)."""
     if not levels:
         raise ValueError("save_levels needs at least one level")
     dicts = [lv.to_dict() for lv in levels]
@@ -363,7 +377,4 @@ def save_levels(levels: list[Level], path: str | os.PathLike) -> Path:
         for k, v in d.items():
             arr[i][k] = v
         arr[i]["name"] = n
-    path = _npz_path(path)
-    with atomic_write(path) as fh:
-        np.savez_compressed(fh, levels=arr)
-    return path
+    return arr

@@ -32,10 +32,12 @@ as an archive that :func:`make_level_source` can read back.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import os
+import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,9 +45,10 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_write
 from . import benchmark_levels
 from ._cache import cache_dir, generator_digest
-from .level import Level, load_levels, save_levels
+from .level import Level, levels_array, levels_from_archive, load_levels, save_levels
 from .procgen import GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
 from .serial import level_from, level_state, seedseq_from, seedseq_state
@@ -277,27 +280,60 @@ def test_set(
 
     Level k has seed ``SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k))``. The
     levels are cached (atomically) in ``cache`` / :func:`cache_dir` ``/ "levels"``, keyed
-    by :func:`test_set_key`; a damaged cache file is rebuilt.
+    by :func:`test_set_key`, with the SHA-256 of their records stored beside them: a
+    file whose records do not match it, or that is damaged or holds another count, is
+    rebuilt. When the folder cannot be written the levels are made in memory (with a
+    warning); temporary files that a killed writer left there over
+    :data:`STALE_TMP_SECONDS` ago are removed.
     """
     cfg = load_config(task)
     seeds = _test_seeds(n)
     folder = Path(cache) if cache is not None else cache_dir() / "levels"
     path = folder / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-{test_set_key(cfg)}.npz"
-    levels = None
-    if path.is_file():
-        try:
-            levels = load_levels(path)
-        except ValueError as err:
-            log.warning("rebuilding damaged test-set cache %s: %s", path, err)
-        if levels is not None and len(levels) != n:
-            levels = None
+    levels = _read_cached(path, n)
     if levels is None:
         root = SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH,))
         levels = [lv for lv, _ in LevelSource([_Entry(config=cfg)], root).take(n)]
-        save_levels(levels, path)
+        _write_cached(levels, path)
     for lv in levels:
         lv.name = Path(lv.name).name
     return list(zip(levels, seeds, strict=True))
+
+
+#: a temporary file in the level cache older than this (seconds) is a dead writer's
+STALE_TMP_SECONDS = 3600
+
+
+def _read_cached(path: Path, n: int) -> list[Level] | None:
+    """The cached levels at ``path`` if the file is whole and its hash matches, else None."""
+    try:
+        if not path.is_file():
+            return None
+        with np.load(path, allow_pickle=False) as data:
+            records, digest = data["levels"], str(data["sha256"])
+        if hashlib.sha256(records.tobytes()).hexdigest() != digest:
+            raise ValueError("its records do not match their stored SHA-256")
+        levels = levels_from_archive(records, path.with_suffix(""))
+    except Exception as err:  # damaged, foreign, unreadable: rebuild it
+        log.warning("rebuilding the test-set cache %s: %s", path, err)
+        return None
+    return levels if len(levels) == n else None
+
+
+def _write_cached(levels: list[Level], path: Path) -> None:
+    records = levels_array(levels)
+    digest = np.array(hashlib.sha256(records.tobytes()).hexdigest())
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        now = time.time()
+        for tmp in path.parent.glob(".*.tmp"):  # atomic_write's, left by killed writers
+            with contextlib.suppress(OSError):
+                if now - tmp.stat().st_mtime > STALE_TMP_SECONDS:
+                    tmp.unlink()
+        with atomic_write(path) as fh:
+            np.savez_compressed(fh, levels=records, sha256=digest)
+    except OSError as err:
+        log.warning("test-set cache %s not written (%s); the levels stay in memory", path, err)
 
 
 test_set.__test__ = False  # not a pytest test when imported into a test module
