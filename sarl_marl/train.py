@@ -14,6 +14,8 @@ import argparse
 import dataclasses
 import sys
 
+import yaml
+
 from sarl_marl.trainers.config import METHODS, TrainConfig, field_docs, field_type, load_config_file
 
 
@@ -80,7 +82,11 @@ def config_from_args(argv=None) -> tuple[TrainConfig, dict]:
     data: dict = {}
     try:
         if "config" in args:
-            data.update(load_config_file(args.pop("config")))
+            path = args.pop("config")
+            try:
+                data.update(load_config_file(path))
+            except (OSError, UnicodeError, yaml.YAMLError, RecursionError) as exc:
+                raise ValueError(f"--config {path}: cannot read it ({_first_line(exc)})") from exc
         data.update(args)
         return TrainConfig.from_dict(data), args
     except ValueError as exc:  # one line, without the long usage block
@@ -88,9 +94,16 @@ def config_from_args(argv=None) -> tuple[TrainConfig, dict]:
         raise SystemExit(2) from None
 
 
+def _first_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
 def main(argv=None) -> int:
+    """Exit codes: 0 done, 2 bad input or an unusable output folder (one ``error:`` line),
+    130 stopped by Ctrl-C (one line: where the checkpoint is, how to continue)."""
     cfg, given = config_from_args(argv)
-    from sarl_marl.trainers.runner import Run
+    from sarl_marl.trainers.runner import Interrupted, Run
 
     try:
         if cfg.resume:
@@ -101,6 +114,19 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, read-only folder, ... while writing the run
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"error: cannot write the run: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except Interrupted as exc:
+        out = exc.checkpoint.parent
+        print(f"interrupted at step {exc.step:,}: checkpoint saved to {exc.checkpoint}; "
+              f"continue with --resume {out}", file=sys.stderr)  # fmt: skip
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted at once (second Ctrl-C): the run continues from its last "
+              "checkpoint with --resume", file=sys.stderr)  # fmt: skip
+        return 130
     print(run.summary(result))
     return 0
 

@@ -56,9 +56,29 @@ def test_resume_refuses_options_that_change_the_run(tmp_path):
         check_resume(ckpt, {"method": "sarl-js"})
     with pytest.raises(ValueError, match="seed: 0 vs 3"):
         Run.resume(str(tmp_path / "r"), {"seed": 3}, fake_factory, LEVELS)
-    # a checkpoint of another run copied into the folder is refused
-    other = run(cfg(out=str(tmp_path / "o"), seed=5))
-    (tmp_path / "r" / "checkpoint-40.pt").write_bytes((other.out / "checkpoint-30.pt").read_bytes())
-    with pytest.raises(ValueError, match="is not the checkpoint of the run in"):
-        Run.resume(str(tmp_path / "r"), {}, fake_factory, LEVELS)
     assert r.out == tmp_path / "r"
+
+
+def test_pruning_and_resume_touch_only_the_runs_own_checkpoints(tmp_path):
+    """A checkpoint of another run in the folder (newer steps) is neither resumed nor
+    pruned; named explicitly it is refused. Each checkpoint carries its run id."""
+    from sarl_marl.trainers.checkpoint import checkpoint_run_id, latest_checkpoint
+    from sarl_marl.trainers.runner import folder_run_id
+
+    r = run(cfg(out=str(tmp_path / "r"), keep_checkpoints=1))
+    other = run(cfg(out=str(tmp_path / "o"), seed=5))
+    foreign = tmp_path / "r" / "checkpoint-45.pt"  # newer, and not a step this run saves
+    foreign.write_bytes((other.out / "checkpoint-30.pt").read_bytes())
+    own = folder_run_id(r.out)
+    assert checkpoint_run_id(r.out / "checkpoint-30.pt") == own == r.run_id
+    assert checkpoint_run_id(foreign) == other.run_id != own
+    assert latest_checkpoint(r.out, own).name == "checkpoint-30.pt"
+    with pytest.raises(ValueError, match="is not the checkpoint of the run in"):
+        Run.resume(str(foreign), {}, fake_factory, LEVELS)
+    resumed = Run.resume(str(r.out), {"steps": 50}, fake_factory, LEVELS)
+    assert resumed.trainer.env_steps == 30  # its own newest, not the other run's 45
+    resumed.train()
+    names = sorted(p.name for p in r.out.glob("checkpoint-*.pt"))
+    assert names == ["checkpoint-45.pt", "checkpoint-50.pt"]  # 1 of its own kept; 45 untouched
+    assert checkpoint_run_id(r.out / "checkpoint-50.pt") == own
+    assert checkpoint_run_id(foreign) == other.run_id  # untouched

@@ -13,7 +13,7 @@ the finished trials only:
   (:func:`sarl_marl.plot.plot_runs`);
 * ``pareto-<task>.png`` — performance ratio against episodic side effect over β and λ;
 * ``status.json`` — finished and unfinished trials, and the CPU time of the finished ones
-  (the sum of their training processes' wall time, from ``train.csv``).
+  (the sum of their training processes' wall time, from ``timing.csv``).
 
 Rerun it whenever trials finish; it rewrites everything it owns.
 """
@@ -38,8 +38,11 @@ SMALL_FILES = ("config.json", "evaluations.csv", "test_levels.json", "run.json",
 
 def wall_seconds(run: Path) -> float:
     """Wall time of a run's training processes: the last ``time/wall`` of each segment
-    of ``train.csv`` (a resume starts a new segment at 0)."""
-    path = run / "train.csv"
+    of ``timing.csv`` (``train.csv`` in runs from before the split; a resume starts a new
+    segment at 0)."""
+    path = run / "timing.csv"
+    if not path.is_file():
+        path = run / "train.csv"
     if not path.is_file():
         return 0.0
     total, last = 0.0, 0.0

@@ -8,6 +8,7 @@ corrupt or foreign file raises ``ValueError`` naming it.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,16 +22,22 @@ _ARRAY_TAG = "__ndarray__"
 
 
 def to_safe(obj: Any) -> Any:
-    """Convert NumPy arrays/scalars inside ``obj`` to safe-loadable values."""
+    """Convert NumPy arrays/scalars inside ``obj`` to safe-loadable values.
+
+    Containers are rebuilt and strings interned, so pickle's memo (which shares objects
+    by identity) depends only on the contents: equal payloads give equal bytes, and a
+    resumed run writes the same checkpoint file as one that never stopped."""
     if isinstance(obj, np.ndarray):
         return {
             _ARRAY_TAG: torch.from_numpy(np.array(obj, order="C", copy=True)),  # keeps 0-d
             "dtype": str(obj.dtype),
         }
     if isinstance(obj, np.generic):
-        return obj.item()
+        return to_safe(obj.item())
+    if isinstance(obj, str):
+        return sys.intern(str(obj))
     if isinstance(obj, dict):
-        return {k: to_safe(v) for k, v in obj.items()}
+        return {to_safe(k): to_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return type(obj)(to_safe(v) for v in obj)
     return obj
@@ -73,18 +80,37 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     return from_safe(data)
 
 
-def latest_checkpoint(run_dir: str | Path) -> Path:
-    """The newest ``checkpoint-<steps>.pt`` in a run directory."""
-    run_dir = Path(run_dir)
-    found = sorted(run_dir.glob("checkpoint-*.pt"), key=_step_of)
+def checkpoint_run_id(path: str | Path) -> str | None:
+    """The ``run_id`` a checkpoint carries (None if it has none or cannot be read). Only
+    the pickled index is read; tensors stay memory-mapped."""
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    except Exception:  # corrupt, truncated, foreign: not this run's
+        return None
+    rid = data.get("run_id") if isinstance(data, dict) else None
+    return rid if isinstance(rid, str) else None
+
+
+def _checkpoints(run_dir: str | Path, run_id: str | None) -> list[Path]:
+    """``checkpoint-<steps>.pt`` files, oldest first (of run ``run_id`` when given)."""
+    found = sorted(Path(run_dir).glob("checkpoint-*.pt"), key=_step_of)
+    found = [p for p in found if _step_of(p) >= 0]
+    return found if run_id is None else [p for p in found if checkpoint_run_id(p) == run_id]
+
+
+def latest_checkpoint(run_dir: str | Path, run_id: str | None = None) -> Path:
+    """The newest ``checkpoint-<steps>.pt`` in a run directory (of run ``run_id``)."""
+    found = _checkpoints(run_dir, run_id)
     if not found:
-        raise ValueError(f"no checkpoint-*.pt in {run_dir}")
+        of = "" if run_id is None else f" of run {run_id}"
+        raise ValueError(f"no checkpoint-*.pt{of} in {run_dir}")
     return found[-1]
 
 
-def prune_checkpoints(run_dir: str | Path, keep: int) -> None:
-    """Delete all but the newest ``keep`` periodic checkpoints."""
-    found = sorted(Path(run_dir).glob("checkpoint-*.pt"), key=_step_of)
+def prune_checkpoints(run_dir: str | Path, keep: int, run_id: str | None = None) -> None:
+    """Delete all but the newest ``keep`` periodic checkpoints (of run ``run_id`` only:
+    another run's checkpoints are never touched)."""
+    found = _checkpoints(run_dir, run_id)
     for old in found[:-keep] if keep > 0 else found:
         old.unlink()
 

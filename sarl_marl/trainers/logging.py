@@ -2,7 +2,10 @@
 
 Rows are kept in memory and each write replaces the whole file (temp + os.replace),
 so a crash never leaves a half-written log. On resume, :meth:`MetricsLogger.load`
-reads the existing CSV back and drops rows past the checkpoint's step.
+reads the existing CSV back, keeps its rows up to the checkpoint's step exactly as
+written (text, not re-parsed numbers) and drops the rest, so a killed and resumed run
+writes the same bytes as one that never stopped. Only deterministic values belong in
+such a log: the runner writes wall-clock figures to a log of their own.
 """
 
 from __future__ import annotations
@@ -46,6 +49,13 @@ def read_csv(path: str | Path) -> list[dict[str, float]]:
         ]
 
 
+def _step(row: dict[str, str]) -> float:
+    try:
+        return int(row.get("step") or "")
+    except ValueError:
+        return math.inf  # a damaged row: dropped
+
+
 class MetricsLogger:
     """Scalar metrics against env steps: ``<name>.csv`` and optional TensorBoard."""
 
@@ -59,9 +69,14 @@ class MetricsLogger:
             self._tb = SummaryWriter(str(Path(out_dir) / "tensorboard"))
 
     def load(self, max_step: int) -> None:
-        """Resume: keep the existing rows up to ``max_step``."""
-        if self.path.is_file():
-            self.rows = [r for r in read_csv(self.path) if r.get("step", math.inf) <= max_step]
+        """Resume: keep the existing rows up to ``max_step``, as written."""
+        if not self.path.is_file():
+            return
+        with open(self.path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            rows = [row for row in reader if _step(row) <= max_step]
+        self.rows = [{k: ("" if v is None else v) for k, v in row.items() if k is not None}
+                     for row in rows]  # fmt: skip
 
     def log(self, step: int, metrics: dict[str, float], prefix: str = "") -> None:
         row = {"step": int(step), **{k: float(v) for k, v in metrics.items()}}

@@ -4,20 +4,38 @@ Reads top-down: build (or resume) the trainer, evaluate at step 0, then loop
 ``iterate`` → log → evaluate every ``eval_every`` env steps → checkpoint every
 ``checkpoint_every``; at the end evaluate, checkpoint and plot. Everything lands in
 the run directory: ``config.json``, ``test_levels.json`` (which test set: SafeLife's
-v1.0 file or our generated one, its path and sha256), ``train.csv``, ``evaluations.csv/json``,
-``champion-<metric>.pt``, ``checkpoint-<steps>.pt``, ``tensorboard/``, ``curves.png``.
+v1.0 file or our generated one, its path and sha256), ``train.csv``, ``timing.csv``
+(wall-clock figures), ``evaluations.csv/json``, ``champion-<metric>.pt``,
+``checkpoint-<steps>.pt``, ``tensorboard/``, ``curves.png``.
+
+Every checkpoint carries the run's :func:`run_id`, and pruning and resuming touch only
+the checkpoints of the run in the folder. A run killed at any point and resumed writes
+the same ``train.csv``, ``evaluations.csv/json`` and final checkpoint, byte for byte,
+as a run that never stopped. Ctrl-C stops at the end of the current iteration with a
+checkpoint (:class:`Interrupted`); a second Ctrl-C stops at once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import json
+import signal
+import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 from .champions import ChampionTracker, EvalResult, FixedPolicy, evaluate
-from .checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, save_checkpoint
+from .checkpoint import (
+    latest_checkpoint,
+    load_checkpoint,
+    prune_checkpoints,
+    save_checkpoint,
+)
 from .config import TrainConfig
 from .envs import EnvFactory, EnvRequest, TestLevels, make_vector_env, resolve_test_levels
 from .logging import MetricsLogger, write_json_atomic
@@ -38,12 +56,36 @@ def eval_request(cfg: TrainConfig, levels: Any) -> EnvRequest:
 
 
 def _resume_path(resume: str) -> Path:
+    """The checkpoint to resume: a file as given; in a folder, the newest checkpoint of
+    the folder's run (the run id of its ``config.json``; any, if it has none)."""
     path = Path(resume)
-    return latest_checkpoint(path) if path.is_dir() else path
+    if not path.is_dir():
+        return path
+    owner = path / "config.json"
+    return latest_checkpoint(path, folder_run_id(path) if owner.is_file() else None)
+
+
+def run_id(config: dict[str, Any]) -> str:
+    """The run's identity: a digest of the config fields that define it (all but ``out``
+    and :data:`RESUME_OVERRIDES`). Runs are deterministic, so two checkpoints with one
+    run id at one step hold the same state; checkpoints of another run id are never
+    pruned, resumed or mixed into this run."""
+    fields = {k: v for k, v in config.items() if k not in RESUME_OVERRIDES | {"out"}}
+    text = json.dumps(fields, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def folder_run_id(folder: Path) -> str:
+    """The run id of the run whose ``config.json`` is in ``folder``."""
+    try:
+        return run_id(json.loads((Path(folder) / "config.json").read_text()))
+    except (OSError, ValueError, AttributeError) as err:
+        raise ValueError(f"{folder}/config.json is unreadable ({err})") from err
 
 
 #: files whose presence means a folder holds a run
-RUN_FILES = ("config.json", "train.csv", "evaluations.json", "test_levels.json", "run.json")
+RUN_FILES = ("config.json", "train.csv", "timing.csv", "evaluations.json", "test_levels.json",
+             "run.json")  # fmt: skip
 
 
 def holds_run(folder: Path) -> bool:
@@ -64,12 +106,25 @@ def fresh_out_dir(cfg: TrainConfig) -> Path:
                 f"--out {path} already holds a run: continue it with --resume {path}, "
                 "or choose another --out"
             )
-        return path
+        return _writable(path)
     base = cfg.out_dir
     path, k = base, 1
     while holds_run(path):
         k += 1
         path = base.with_name(f"{base.name}-{k}")
+    return _writable(path)
+
+
+def _writable(path: Path) -> Path:
+    """``path``, created if missing; ValueError unless it is a folder we can write in."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {path} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as err:
+        raise ValueError(f"--out {path}: cannot write there ({err.strerror or err})") from err
     return path
 
 
@@ -112,16 +167,22 @@ RESUME_OVERRIDES = frozenset({"steps", "progress", "tensorboard", "log_every", "
 
 
 def check_resume(path: Path, overrides: dict[str, Any]) -> None:
-    """Refuse a resume that would mix runs: a checkpoint whose run folder's
-    ``config.json`` is another run's, or options that change the run itself."""
-    saved = load_checkpoint(path)["config"]
-    folder_cfg = path.parent / "config.json"
-    if folder_cfg.is_file():
-        owner = json.loads(folder_cfg.read_text())
+    """Refuse a resume that would mix runs: a file that is not a training checkpoint (a
+    champion file), a checkpoint of another run than the one in its folder, or options
+    that change the run itself."""
+    ckpt = load_checkpoint(path)
+    if "champion" in ckpt or "lanes" not in ckpt or not isinstance(ckpt.get("config"), dict):
+        raise ValueError(f"{path} is not a training checkpoint (a champion or policy file?); "
+                         "resume from a run folder or its checkpoint-<steps>.pt")  # fmt: skip
+    saved = ckpt["config"]
+    own = run_id(saved)
+    if ckpt.get("run_id", own) != own:
+        raise ValueError(f"{path}: its run id does not match its config (a damaged file?)")
+    if (path.parent / "config.json").is_file() and folder_run_id(path.parent) != own:
+        owner = json.loads((path.parent / "config.json").read_text())
         diff = config_diff(owner, saved, RESUME_OVERRIDES | {"out"})
-        if diff:
-            raise ValueError(f"{path} is not the checkpoint of the run in {path.parent} "
-                             f"(config.json differs in {diff}); runs never mix")  # fmt: skip
+        raise ValueError(f"{path} is not the checkpoint of the run in {path.parent} "
+                         f"(config.json differs in {diff}); runs never mix")  # fmt: skip
     changed = {k: v for k, v in overrides.items() if k not in RESUME_OVERRIDES | {"out"}}
     diff = config_diff(saved, {**saved, **changed}, set())
     if diff:
@@ -150,7 +211,9 @@ class Run:
         self.out = self.cfg.out_dir
         self.out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(self.out / "config.json", self.cfg.to_dict())
+        self.run_id = run_id(self.cfg.to_dict())
         self.logger = MetricsLogger(self.out, "train", tensorboard=self.cfg.tensorboard)
+        self.timing = MetricsLogger(self.out, "timing", tensorboard=False)  # not deterministic
         self.champions = ChampionTracker(self.out)
         if test_levels is None:
             test_levels = resolve_test_levels(self.cfg)
@@ -163,8 +226,12 @@ class Run:
         self.next_ckpt = self.cfg.checkpoint_every
         if state is not None:
             self.logger.load(self.trainer.env_steps)
+            self.timing.load(self.trainer.env_steps)
             self.champions.load_state_dict(state.get("champions", {}))
-            self.next_eval, self.next_ckpt, self.next_log = state.get("run_marks", (0, 0, 0))
+            marks = state.get("run_marks", (0, 0, 0))
+            if len(marks) != 3 or not all(isinstance(m, int) and m >= 0 for m in marks):
+                raise ValueError(f"checkpoint: run_marks must be 3 step counts, got {marks!r}")
+            self.next_eval, self.next_ckpt, self.next_log = marks
 
     @classmethod
     def create(
@@ -201,6 +268,7 @@ class Run:
 
     def payload(self) -> dict[str, Any]:
         state = self.trainer.state_dict()
+        state["run_id"] = self.run_id
         state["champions"] = self.champions.state_dict()
         state["run_marks"] = (self.next_eval, self.next_ckpt, self.next_log)
         return state
@@ -228,9 +296,13 @@ class Run:
         return self.champions.reference["random"]
 
     def checkpoint(self) -> Path:
+        """Save the logs, then ``checkpoint-<steps>.pt``; prune this run's older ones. The
+        logs go first, so they always hold every row up to the newest checkpoint."""
+        self.logger.flush()
+        self.timing.flush()
         path = self.out / f"checkpoint-{self.trainer.env_steps}.pt"
         save_checkpoint(path, self.payload())
-        prune_checkpoints(self.out, self.cfg.keep_checkpoints)
+        prune_checkpoints(self.out, self.cfg.keep_checkpoints, self.run_id)
         return path
 
     def _marks(self) -> None:
@@ -239,22 +311,21 @@ class Run:
         if steps >= self.next_log:
             self.logger.log(
                 steps,
-                {
-                    **self.trainer.last_stats,
-                    **self.trainer.episode_means(),
-                    **self.trainer.counters(),
-                    **{f"time/{k}": v for k, v in self.trainer.timing.items()},
-                    **self._rates(),
-                },
-            )
+                {**self.trainer.last_stats, **self.trainer.episode_means(),
+                 **self.trainer.counters()},
+            )  # fmt: skip
+            times = {f"time/{k}": v for k, v in self.trainer.timing.items()}
+            self.timing.log(steps, {**times, **self._rates()})
             self.logger.flush()
+            self.timing.flush()
             self.next_log = (steps // self.cfg.log_every + 1) * self.cfg.log_every
         if steps >= self.next_eval:
             self.evaluate()
             self.next_eval = (steps // self.cfg.eval_every + 1) * self.cfg.eval_every
         if steps >= self.next_ckpt and steps > 0:
-            self.checkpoint()
+            # the marks move first: the checkpoint must hold the next mark, not this one
             self.next_ckpt = (steps // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every
+            self.checkpoint()
 
     def _rates(self) -> dict[str, float]:
         """Wall-clock figures of this process's share of the run (logged with the stats)."""
@@ -266,32 +337,36 @@ class Run:
         """Run to cfg.total_steps (steps rounded up to whole iterations); returns the final
         evaluation summary and the champions."""
         if self.cfg.steps != self.cfg.total_steps:
-            import sys
-
             print(f"note: steps {self.cfg.steps:,} is not a multiple of envs x steps_per_env = "
                   f"{self.cfg.batch_steps}; the run stops at {self.cfg.total_steps:,}",
                   file=sys.stderr)  # fmt: skip
         bar = _progress(self.cfg, self.trainer.env_steps)
         self._start, self._t0 = self.trainer.env_steps, time.perf_counter()
-        if self.trainer.env_steps == 0 and self.next_eval == 0:
-            if self.cfg.eval_random and "random" not in self.champions.reference:
-                self.evaluate_reference()
-            self._marks()
-        while self.trainer.env_steps < self.cfg.steps:
-            before = self.trainer.env_steps
-            stats = self.trainer.iterate()
-            self._marks()
+        with _ctrl_c() as ctrl:
+            if self.trainer.env_steps == 0 and self.next_eval == 0:
+                if self.cfg.eval_random and "random" not in self.champions.reference:
+                    self.evaluate_reference()
+                self._marks()
+            while self.trainer.env_steps < self.cfg.steps:
+                if ctrl["stop"]:  # Ctrl-C: stop here, at an iteration boundary
+                    if bar is not None:
+                        bar.close()
+                    raise Interrupted(self.trainer.env_steps, self.checkpoint())
+                before = self.trainer.env_steps
+                stats = self.trainer.iterate()
+                self._marks()
+                if bar is not None:
+                    bar.update(self.trainer.env_steps - before)
+                    bar.set_postfix(_postfix(stats, self.champions, self.trainer.distance
+                                             is not None), refresh=False)  # fmt: skip
             if bar is not None:
-                bar.update(self.trainer.env_steps - before)
-                bar.set_postfix(_postfix(stats, self.champions, self.trainer.distance is not None),
-                               refresh=False)  # fmt: skip
-        if bar is not None:
-            bar.close()
-        final = self.champions.history[-1] if self.champions.history else None
-        if final is None or final["step"] != self.trainer.env_steps:
-            final = self.evaluate().summary()
-        self.checkpoint()
+                bar.close()
+            final = self.champions.history[-1] if self.champions.history else None
+            if final is None or final["step"] != self.trainer.env_steps:
+                final = self.evaluate().summary()
+            self.checkpoint()
         self.logger.close()
+        self.timing.close()
         from sarl_marl.plot import plot_runs
 
         plot_runs([self.out], self.out / "curves.png", current=True)
@@ -326,6 +401,37 @@ class Run:
             "mean ± s.e. over the test levels; ↓ lower is better, ↑ higher is better",
             f"files: {self.out / 'curves.png'}, evaluations.csv, champion-*.pt, checkpoint-*.pt",
         ])  # fmt: skip
+
+
+class Interrupted(Exception):
+    """Ctrl-C stopped a run at an iteration boundary, after it saved ``checkpoint``."""
+
+    def __init__(self, step: int, checkpoint: Path) -> None:
+        super().__init__(f"interrupted at step {step:,}: saved {checkpoint}")
+        self.step, self.checkpoint = step, checkpoint
+
+
+@contextlib.contextmanager
+def _ctrl_c():
+    """The first Ctrl-C sets ``flag["stop"]`` (the loop stops at its next iteration
+    boundary) and puts Python's handler back, so a second Ctrl-C raises
+    KeyboardInterrupt at once. Only in the main thread (signals go there)."""
+    flag = {"stop": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def first(signum, frame) -> None:
+        flag["stop"] = True
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        print("\nCtrl-C: stopping after this iteration with a checkpoint (Ctrl-C again: at "
+              "once)", file=sys.stderr, flush=True)  # fmt: skip
+
+    previous = signal.signal(signal.SIGINT, first)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _progress(cfg: TrainConfig, initial: int):

@@ -370,12 +370,28 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output; anything malformed is a ValueError."""
+        try:
+            self._load_state(state)
+        except (KeyError, TypeError, AttributeError, IndexError, RuntimeError) as err:
+            raise ValueError(
+                f"checkpoint: malformed, or made for another network or env ({err})"
+            ) from err
+
+    def _load_state(self, state: dict[str, Any]) -> None:
         lanes = state.get("lanes")
         if not isinstance(lanes, list) or len(lanes) != len(self.lanes):
             raise ValueError(
                 "checkpoint: its envs do not match this trainer's (written by an older "
                 f"version, or with another lockstep setting): {len(self.lanes)} lanes expected"
             )
+        for key in ("env_steps", "iteration"):
+            if not isinstance(state[key], int) or isinstance(state[key], bool) or state[key] < 0:
+                raise ValueError(f"checkpoint: {key} must be an integer >= 0, got {state[key]!r}")
+        for lane, saved in zip(self.lanes, lanes, strict=True):
+            obs, want = saved["obs"], (lane.obs.shape, lane.obs.dtype)
+            if not isinstance(obs, np.ndarray) or (obs.shape, obs.dtype) != want:
+                raise ValueError(f"checkpoint: lane observations must be {want[1]}{want[0]}")
         self.env_steps = int(state["env_steps"])
         self.iteration = int(state["iteration"])
         self.task.load_state_dict(state["agents"]["task"])
