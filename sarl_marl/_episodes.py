@@ -16,6 +16,8 @@ from .safelife import side_effects as side_effects_mod
 NOT_YET = -1.0
 #: the longest ``movement_period`` (steps of location history kept per board)
 MAX_MOVEMENT_PERIOD = 1000
+#: the largest magnitude of a shaping coefficient (the rewards they scale are float32)
+MAX_COEFFICIENT = 1e6
 
 
 @dataclass(frozen=True)
@@ -52,9 +54,12 @@ class Shaping:
 
 
 def _finite(value, name: str) -> float:
+    """A real number (not bool) within +-MAX_COEFFICIENT (rewards are float32)."""
     ok = isinstance(value, int | float | np.integer | np.floating)
-    if not ok or isinstance(value, bool | np.bool_) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if not ok or isinstance(value, bool | np.bool_) or not abs(value) <= MAX_COEFFICIENT:
+        raise ValueError(
+            f"{name} must be a number in [-{MAX_COEFFICIENT:g}, {MAX_COEFFICIENT:g}], got {value!r}"
+        )
     return float(value)
 
 

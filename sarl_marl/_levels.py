@@ -83,10 +83,10 @@ class LevelStream:
         try:
             parsed = self.source.checked_state(state)
         except ValueError as err:
-            raise ValueError(f"env state: malformed level stream ({err})") from err
+            raise ValueError(f"malformed level stream ({err})") from err
         for i, (lv, _) in enumerate(parsed[2]):
             if (shape is not None and lv.shape != tuple(shape)) or len(lv.agent_locs) != 1:
-                raise ValueError(f"env state: level stream cache[{i}] is {lv.shape} with "
+                raise ValueError(f"level stream cache[{i}] is {lv.shape} with "
                                  f"{len(lv.agent_locs)} agents; this env plays {shape} with 1")  # fmt: skip
         return parsed
 

@@ -49,11 +49,19 @@ def checked_state(core, data: Any) -> dict[str, Any]:
         "over": over.copy(),
         "level_seeds": level_seeds,
         "streams": [
-            st.checked_state(saved, shape) for st, saved in zip(core.streams, streams, strict=True)
+            _stream(st, saved, shape, i)
+            for i, (st, saved) in enumerate(zip(core.streams, streams, strict=True))
         ],  # fmt: skip
         "baselines": _baselines(core.baselines, data["baselines"], shape, n),
         "shaping": core._checked_shaping(data["shaping"]),
     }
+
+
+def _stream(stream, saved: Any, shape, i: int) -> tuple:
+    try:
+        return stream.checked_state(saved, shape)
+    except ValueError as err:
+        raise ValueError(f"env state: streams[{i}]: {err}") from err
 
 
 def _episode(core, saved: Any, shape) -> dict[str, np.ndarray]:

@@ -89,7 +89,8 @@ def seedseq_from(
         ent,
         spawn_key=tuple(int(x) for x in key),
         pool_size=_count(state["pool_size"], f"{what}: pool_size", MAX_POOL_SIZE),
-        n_children_spawned=_count(state["n_children_spawned"], f"{what}: n_children_spawned"),
+        n_children_spawned=_count(state["n_children_spawned"], f"{what}: n_children_spawned",
+                                  2**32 - 1),  # numpy keeps it in 32 bits
     )
 
 
