@@ -178,7 +178,7 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
 
     from sarl_marl.trainers.checkpoint import latest_checkpoint, load_checkpoint
     from sarl_marl.trainers.logging import write_json_atomic
-    from sarl_marl.trainers.runner import Run, holds_run
+    from sarl_marl.trainers.runner import Run, folder_run_id, holds_run
 
     cfg = TrainConfig.from_dict(dict(config))
     out = cfg.out_dir
@@ -188,7 +188,8 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
         _check_same_run(cfg, result["config"], out)
         return result
     if any(out.glob("checkpoint-*.pt")):
-        ckpt = latest_checkpoint(out)
+        own = folder_run_id(out) if (out / "config.json").is_file() else None
+        ckpt = latest_checkpoint(out, own)  # the newest of the folder's own run
         _check_same_run(cfg, load_checkpoint(ckpt)["config"], ckpt)
         run = Run.resume(str(ckpt), {"progress": cfg.progress, "tensorboard": cfg.tensorboard})
     else:
