@@ -165,13 +165,11 @@ class Core:
         self._calls = [c if c[3] is None else (*c[:3], new.impact_penalty) for c in self._calls]
 
     # --- plain-data state (checkpoints) ------------------------------------------------
-    _EP_ARRAYS = ("length", "raw", "ret", "side_effect", "t", "hist")
-
     def state_dict(self) -> dict:
         """Everything that evolves, as plain data (arrays, numbers, lists, dicts)."""
         return {
             "game": serial.game_state_dict(self.state),
-            "episode": serial.arrays(self.ep, self._EP_ARRAYS),
+            "episode": serial.arrays(self.ep, _state.EP_ARRAYS),
             "over": self.over.copy(),
             "level_seeds": [serial.seedseq_state(s) for s in self.level_seeds],
             "streams": [s.state_dict() for s in self.streams],

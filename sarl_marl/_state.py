@@ -17,7 +17,7 @@ import numpy as np
 from ._episodes import NOT_YET
 from .safelife import serial
 
-_EP_ARRAYS = ("length", "raw", "ret", "side_effect", "t", "hist")
+EP_ARRAYS = ("length", "raw", "ret", "side_effect", "t", "hist")
 _KEYS = ("game", "episode", "over", "level_seeds", "streams", "baselines", "shaping")
 
 
@@ -65,7 +65,7 @@ def _stream(stream, saved: Any, shape, i: int) -> tuple:
 
 
 def _episode(core, saved: Any, shape) -> dict[str, np.ndarray]:
-    new = serial.checked_arrays(core.ep, saved, _EP_ARRAYS, "episode")
+    new = serial.checked_arrays(core.ep, saved, EP_ARRAYS, "episode")
     serial.check_range(new["length"], "episode.length", 0, core.time_limit)
     serial.check_range(new["t"], "episode.t", 0, core.time_limit)
     for name in ("raw", "ret"):

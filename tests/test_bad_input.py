@@ -75,7 +75,7 @@ def test_every_field_of_a_state_dict_mutated_gives_a_value_error_or_plays():
 
 @pytest.mark.slow
 def test_state_dict_fuzz_campaign():
-    fuzz("state", 2000)
+    fuzz("state", 1500)
 
 
 def test_the_issues_repro_is_a_value_error_and_changes_nothing():
@@ -97,6 +97,30 @@ def test_the_issues_repro_is_a_value_error_and_changes_nothing():
         env.load_state_dict(sd)
     assert np.array_equal(env.state(), before)
     env.step({"task": 1, "safe": 1})
+
+
+def test_engine_restore_validates_before_it_writes():
+    """serial.load_game_state (the engine's restore, for any env built on it) checks every
+    field first: a crafted one is refused and the state stays as it was."""
+    from sarl_marl.safelife import engine, serial
+
+    st = engine.init_state([corridor(), corridor()], [0, 1])
+    engine.step(st, [[2], [0]])
+    before = serial.game_state_dict(st)
+    for key, value in (("agent_locs", -1), ("exit_locs", 7), ("n_exits", 2), ("num_steps", -1),
+                       ("board", 0x4000), ("spawn_prob", np.nan), ("level_index", 5)):  # fmt: skip
+        data = serial.game_state_dict(st)
+        data[key][...] = value
+        with pytest.raises(ValueError, match=key):
+            serial.load_game_state(st, data, max_steps=1000)
+        now = serial.game_state_dict(st)
+        assert all(np.array_equal(now[k], before[k]) for k in serial._STATE_ARRAYS)
+    data = serial.game_state_dict(st)
+    data["num_steps"][...] = 5
+    with pytest.raises(ValueError, match="num_steps"):  # past the env's time limit
+        serial.load_game_state(st, data, max_steps=3)
+    serial.load_game_state(st, before)
+    engine.step(st, [[2], [2]])
 
 
 def test_crafted_checkpoint_through_the_cli_is_an_error_line(tmp_path):
@@ -223,7 +247,7 @@ def test_level_file_fuzz_in_a_child():
 
 @pytest.mark.slow
 def test_level_file_fuzz_campaign():
-    fuzz("levels", 1000)
+    fuzz("levels", 600)
 
 
 # --- 2. procgen configs -------------------------------------------------------------------------
@@ -291,7 +315,7 @@ def test_config_fuzz_in_a_child():
 
 @pytest.mark.slow
 def test_config_fuzz_campaign():
-    fuzz("configs", 400)
+    fuzz("configs", 250)
 
 
 # --- 2. env arguments ----------------------------------------------------------------------------

@@ -146,10 +146,12 @@ def test_cli_error_lines(tmp_path, capsys, finished_run, monkeypatch):
     a_file = tmp_path / "file"
     a_file.write_text("")
     assert "is a file" in cli_error(["--out", str(a_file), "--steps", "10"], capsys)
-    if os.geteuid() != 0:  # root writes anywhere
+    if os.geteuid() != 0:
         ro = tmp_path / "ro"
         ro.mkdir(mode=0o500)
-        assert "cannot write there" in cli_error(["--out", str(ro / "x"), "--steps", "10"], capsys)
+    else:  # root writes anywhere but in sysfs
+        ro = Path("/sys/sarl-marl-test")
+    assert "cannot write there" in cli_error(["--out", str(ro / "x"), "--steps", "10"], capsys)
     champion = finished_run / "champion-length.pt"
     assert "not a training checkpoint" in cli_error(["--resume", str(champion)], capsys)
     err = cli_error(["--resume", str(finished_run), "--dense-width", "32"], capsys)

@@ -140,12 +140,6 @@ def checked_arrays(obj, state: dict, names, what: str, free_shape=()) -> dict[st
     return out
 
 
-def restore_arrays(obj, state: dict, names, what: str, free_shape=()) -> None:
-    """Set ``obj.<n>`` from ``state[n]`` after :func:`checked_arrays` accepts all of them."""
-    for n, val in checked_arrays(obj, state, names, what, free_shape).items():
-        setattr(obj, n, val)
-
-
 def check_range(arr: np.ndarray, what: str, low, high) -> None:
     """Every value of ``arr`` in ``[low, high]`` (NaN fails)."""
     if arr.size and not ((arr >= low) & (arr <= high)).all():

@@ -40,15 +40,6 @@ def write_csv_atomic(path: str | Path, rows: list[dict[str, Any]]) -> None:
     write_text_atomic(path, buf.getvalue())
 
 
-def read_csv(path: str | Path) -> list[dict[str, float]]:
-    """Read a numeric CSV written by :func:`write_csv_atomic` (empty cells -> NaN)."""
-    with open(path, newline="") as fh:
-        return [
-            {k: (float(v) if v != "" else math.nan) for k, v in row.items()}
-            for row in csv.DictReader(fh)
-        ]
-
-
 def _step(row: dict[str, str]) -> float:
     try:
         return int(row.get("step") or "")
