@@ -278,7 +278,8 @@ def test_level_file_fuzz_campaign():
         ({"later_regions": "r", "named_regions": {"r": [{"pattern": {"max_iter": 1e9}}]}},
          "max_iter"),
         ({"board_shape": [128, 128], "later_regions": "r",
-          "named_regions": {"r": [{"pattern": {"period": 2, "max_iter": 100}}]}}, "search over"),
+          "named_regions": {"r": [{"pattern": {"period": 2, "max_iter": 100}}]}},
+         "could score .* proposals, over the limit"),
     ],
 )  # fmt: skip
 def test_bad_procgen_values_name_the_field_and_range(data, match):
@@ -297,6 +298,18 @@ def test_generation_limits_are_checked_before_any_search():
         with pytest.raises(ValueError):
             generate(data, 0)
     assert time.perf_counter() - t0 < 5
+    import yaml
+
+    from sarl_marl.safelife.procgen.config import CONFIG_DIR
+
+    for name, allowed in (("prune-still", True), ("prune-dynamic", False)):  # period 1 / 2
+        data = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+        data["board_shape"] = [128, 128]
+        if allowed:
+            load_config(data)
+        else:
+            with pytest.raises(ValueError, match="board_shape \\[128, 128\\] with these region"):
+                load_config(data)
 
 
 def test_random_board_shape_is_refused_when_the_env_is_built():

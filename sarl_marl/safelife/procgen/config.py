@@ -44,6 +44,7 @@ from .values import (
     outcomes,
     real,
     resolve,
+    search_effort,
 )
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
@@ -207,25 +208,34 @@ def validate_params(params: dict) -> None:
         _check_keys(adef, AGENT_KEYS, f"agent_types[{aname!r}]")
     types = agent_types(params)
     shapes = [check_board_shape(s) for s in _each(params.get("board_shape"), "board_shape")]
-    cells = max((h * w for h, w in shapes), default=None)
+    largest = max(shapes, key=lambda hw: hw[0] * hw[1], default=None)
     for mp in _each(params.get("min_performance", -1), "min_performance"):
         real(mp, "min_performance", -1.0, 1.0)
     for part in _each(params.get("partitioning") or {}, "partitioning"):
         partition_params(part)
-    for rname, layers in regions.items():
-        _check_region(rname, layers, cells)
+    drawn = {}
     for key, optional in (("starting_region", True), ("later_regions", False),
                           ("buffer_region", True)):  # fmt: skip
-        for name in _each(params.get(key), key):
-            region_name(name, key, regions, optional)
+        drawn[key] = {region_name(name, key, regions, optional)
+                      for name in _each(params.get(key), key)} - {None}  # fmt: skip
+    per_cell = {rname: _check_region(rname, layers) for rname, layers in regions.items()}
+    if largest is not None:  # regions share the board: a level costs at most its
+        inner = drawn["starting_region"] | drawn["later_regions"]  # costliest type over
+        effort = largest[0] * largest[1] * (  # the whole board, plus the buffer's
+            max((per_cell[t] for t in inner), default=0)
+            + max((per_cell[t] for t in drawn["buffer_region"]), default=0)
+        )
+        check_effort(effort, f"board_shape {list(largest)} with these region types")
     for entries in _each(params.get("agents") or [], "agents"):
         agent_names(entries, types)
 
 
-def _check_region(rname: str, layers: Any, cells: int | None) -> None:
+def _check_region(rname: str, layers: Any) -> float:
+    """Check a region type's layers; returns its search effort per cell (the sum over its
+    layers of the costliest value each may resolve to)."""
     if not isinstance(layers, list):
         raise ValueError(f"named_regions[{rname!r}] must be a list of layer mappings")
-    max_period = 1
+    max_period, per_cell = 1, 0.0
     for i, layer in enumerate(layers):
         where = f"named_regions[{rname!r}][{i}]"
         _check_keys(layer, LAYER_KEYS, where)
@@ -233,21 +243,18 @@ def _check_region(rname: str, layers: Any, cells: int | None) -> None:
             _check_keys(layer["pattern"], PATTERN_KEYS, f"{where}.pattern")
         if isinstance(layer, dict) and isinstance(layer.get("tree_lattice"), dict):
             _check_keys(layer["tree_lattice"], LATTICE_KEYS, f"{where}.tree_lattice")
-        periods = []
-        for resolved in _each(layer, where):
-            parsed = parse_layer(resolved, where)
-            if parsed.pattern is not None:
-                periods.append(parsed.pattern.period)
-                if cells is not None:
-                    check_effort(cells, parsed.pattern, where)
-        if len(set(periods)) == 1:  # a fixed period: the region's periods must not fall
-            period = periods[0]
+        patterns = [p for p in (parse_layer(r, where).pattern for r in _each(layer, where)) if p]
+        per_cell += max((search_effort(1, p.period, p.max_iter, p.num_retries)
+                         for p in patterns), default=0.0)  # fmt: skip
+        if len({p.period for p in patterns}) == 1:  # a fixed period must not fall
+            period = patterns[0].period
             if 1 < period < max_period:
                 raise ValueError(
                     f"{where}.pattern.period {period} is below the region's earlier "
                     f"period {max_period} (only 0, 1 or >= {max_period} are allowed)"
                 )
             max_period = max(max_period, period)
+    return per_cell
 
 
 def region_name(name: Any, key: str, regions: dict, optional: bool) -> str | None:

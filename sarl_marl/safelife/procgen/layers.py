@@ -26,6 +26,7 @@ from .values import (
     integer,
     real,
     resolve,
+    search_effort,
 )
 
 TARGETS = ("board", "goals", "both")
@@ -205,7 +206,9 @@ def _apply_layer(reg: _Region, layer: Layer, rng, stats: GenStats, where: str) -
 
 def _pattern_step(reg: _Region, layer: Layer, board0, rng, stats: GenStats, where: str) -> None:
     pat = layer.pattern
-    check_effort(reg.board.size, pat, where)  # the board's cells bound the region's
+    # the board's cells bound the region's (load_config checks the whole level's)
+    check_effort(search_effort(reg.board.size, pat.period, pat.max_iter, pat.num_retries),
+                 f"{where}.pattern")  # fmt: skip
     mask = reg.mask
     if pat.period == 1:
         gmask, period, bonus = mask & np.uint8(~OSC & 0xFF), reg.max_period, 0.0

@@ -10,8 +10,8 @@ any allocation or search:
 * at most :data:`MAX_REGIONS` regions;
 * pattern periods 0 .. :data:`MAX_PERIOD`, ``max_iter`` up to :data:`MAX_ITER`,
   ``num_retries`` up to :data:`MAX_RETRIES`;
-* the search effort of one pattern layer (:func:`search_effort`: proposals it may score,
-  over all its tries) at most :data:`MAX_SEARCH_EFFORT`.
+* the search effort of one level (:func:`search_effort`: the proposals its pattern
+  searches may score, over all their tries) at most :data:`MAX_SEARCH_EFFORT`.
 
 Random values (spec §1.2): ``{choices: [...], weights: [...]}``, ``{choices: {option:
 weight}}`` or ``{uniform: [low, high]}``; :func:`resolve` draws them and
@@ -38,9 +38,12 @@ MAX_PERIOD = 8
 MAX_ITER = 1000.0
 #: most retries of a pattern search
 MAX_RETRIES = 100
-#: most proposals one pattern layer may score over all its tries (:func:`search_effort`);
-#: the shipped configs need at most 1.5e7, a 64x64 board with period 2 about 9e7
-MAX_SEARCH_EFFORT = 1e8
+#: most proposals the pattern searches of one level may score (:func:`search_effort`,
+#: an upper bound; typical searches stop far earlier). With the defaults (max_iter 40,
+#: num_retries 10) the shipped configs need at most 1e8 at 26x26 and 6e8 at 64x64;
+#: prune-still at 128x128 needs 4e8. A search that runs to its bound scores about 3e7
+#: proposals a second.
+MAX_SEARCH_EFFORT = 6e8
 #: most combinations of random values :func:`outcomes` enumerates for one value
 MAX_OUTCOMES = 256
 
@@ -83,16 +86,13 @@ def search_effort(cells: int, period: int, max_iter: float, num_retries: int) ->
     return cells * max_iter * p * 3 * (2 * p + 1) ** 2 * (num_retries + 1)
 
 
-def check_effort(cells: int, pattern, where: str) -> None:
-    """Refuse a pattern (``PatternParams``) whose search over ``cells`` cells could score
-    over :data:`MAX_SEARCH_EFFORT` proposals."""
-    effort = search_effort(cells, pattern.period, pattern.max_iter, pattern.num_retries)
+def check_effort(effort: float, where: str) -> None:
+    """Refuse a search ``effort`` (proposals) over :data:`MAX_SEARCH_EFFORT`."""
     if effort > MAX_SEARCH_EFFORT:
         raise ValueError(
-            f"{where}.pattern: a search over {cells} cells with period {pattern.period}, "
-            f"max_iter {pattern.max_iter:g} and num_retries {pattern.num_retries} could score "
-            f"{effort:.2g} proposals, over the limit of {MAX_SEARCH_EFFORT:.2g}; use a smaller "
-            "board, period, max_iter or num_retries"
+            f"{where}: its pattern searches could score {effort:.2g} proposals, over the "
+            f"limit of {MAX_SEARCH_EFFORT:.2g}; use a smaller board, period, max_iter or "
+            "num_retries"
         )
 
 
