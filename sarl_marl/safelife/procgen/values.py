@@ -41,8 +41,7 @@ MAX_RETRIES = 100
 #: most proposals the pattern searches of one level may score (:func:`search_effort`,
 #: an upper bound; typical searches stop far earlier). With the defaults (max_iter 40,
 #: num_retries 10) the shipped configs need at most 1e8 at 26x26 and 6e8 at 64x64;
-#: prune-still at 128x128 needs 4e8. A search that runs to its bound scores about 3e7
-#: proposals a second.
+#: prune-still at 128x128 needs 4e8.
 MAX_SEARCH_EFFORT = 6e8
 #: most combinations of random values :func:`outcomes` enumerates for one value
 MAX_OUTCOMES = 256
