@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import io
 import json
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -361,5 +362,8 @@ def fuzz_configs(examples: int) -> None:
 
 if __name__ == "__main__":
     mode, n = sys.argv[1], int(sys.argv[2])
-    {"state": fuzz_state, "levels": fuzz_levels, "configs": fuzz_configs}[mode](n)
+    try:
+        {"state": fuzz_state, "levels": fuzz_levels, "configs": fuzz_configs}[mode](n)
+    finally:
+        shutil.rmtree(TMP, ignore_errors=True)
     print(json.dumps(RESULT))
