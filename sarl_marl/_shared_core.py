@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _episodes
+from . import _episodes, _state
 from ._core import check_actions, draw_levels, make_streams, observe_and_autoreset
 from .safelife import engine, serial
 from .safelife.observe import check_view, observe
 
-_EP_ARRAYS = ("length", "raw", "ret", "side_effect")
+_EP_ARRAYS = _state.SHARED_EP_ARRAYS
 
 
 def agent_ids(names) -> list[str]:
@@ -119,9 +119,10 @@ class SharedCore:
     def reset(self, envs=None, seeds=None) -> None:
         """Load the next level of each env in ``envs`` (all by default); ``obs`` is then
         the new observation."""
-        envs, drawn = draw_levels(self.streams, envs, seeds)
-        self._check_levels([lv for lv, _ in drawn])
-        engine.reset_boards(self.state, envs, [lv for lv, _ in drawn], [sq for _, sq in drawn])
+        with draw_levels(self.streams, envs, seeds) as (envs, drawn):  # undone if refused
+            self._check_levels([lv for lv, _ in drawn])
+            engine.reset_boards(self.state, envs, [lv for lv, _ in drawn],
+                                [sq for _, sq in drawn])  # fmt: skip
         for n, (_, sq) in zip(envs, drawn, strict=True):
             self.level_seeds[n] = sq
         self.over[envs] = False
@@ -191,16 +192,7 @@ class SharedCore:
         }
 
     def load_state_dict(self, data: dict) -> None:
-        """Restore :meth:`state_dict` output into a core built with the same arguments."""
-        try:
-            if len(data["streams"]) != self.N:
-                raise ValueError("env state: made by an env with other arguments")
-            serial.load_game_state(self.state, data["game"])
-            serial.restore_arrays(self.ep, data["episode"], _EP_ARRAYS, "episode")
-            self.over = np.array(data["over"], bool)
-            self.level_seeds = [serial.seedseq_from(s) for s in data["level_seeds"]]
-            for stream, saved in zip(self.streams, data["streams"], strict=True):
-                stream.load_state_dict(saved)
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"env state: malformed ({err!r})") from err
+        """Restore :meth:`state_dict` output into a core built with the same arguments.
+        Everything is validated before anything is set: a bad field leaves it as it was."""
+        _state.apply_state(self, _state.checked_state(self, data, _EP_ARRAYS))
         self.obs = self._observe()

@@ -32,10 +32,12 @@ as an archive that :func:`make_level_source` can read back.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import os
+import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,9 +45,10 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_write
 from . import benchmark_levels
 from ._cache import cache_dir, generator_digest
-from .level import Level, load_levels, save_levels
+from .level import Level, levels_array, levels_from_archive, load_levels, save_levels
 from .procgen import GenStats, ProcgenConfig, generate, load_config
 from .procgen.config import find_config
 from .serial import level_from, level_state, seedseq_from, seedseq_state
@@ -106,7 +109,7 @@ class LevelSource:
 
     Attributes: ``count`` (levels handed out), ``gen_stats`` (summed generation
     counters: ``pattern_layers``, ``failed_layers`` — pattern layers that fell back to no
-    pattern — and ``unknown_regions``).
+    pattern — and ``pattern_tries``).
     """
 
     def __init__(
@@ -172,15 +175,48 @@ class LevelSource:
             "cache": [(level_state(lv), seedseq_state(sq)) for lv, sq in self._cache],
         }
 
+    def checked_state(self, state: Any) -> tuple[SeedSequence, int, list]:
+        """``(root, count, cache)`` of :meth:`state_dict` output, validated; changes nothing."""
+        if not isinstance(state, dict) or not {"root", "count", "cache"} <= set(state):
+            raise ValueError("level source state: malformed (needs root, count and cache)")
+        root = seedseq_from(state["root"], "level source state: root")
+        if root is None:
+            raise ValueError("level source state: root must be a seed sequence")
+        count = state["count"]
+        if not isinstance(count, int | np.integer) or isinstance(count, bool) or count < 0:
+            raise ValueError(f"level source state: count must be an integer >= 0, got {count!r}")
+        saved = state["cache"]
+        limit = self.distinct_levels or 0
+        if not isinstance(saved, list | tuple) or len(saved) > limit:
+            raise ValueError(f"level source state: cache must be a list of at most {limit} "
+                             "(level, seed) pairs")  # fmt: skip
+        cache = []
+        for i, pair in enumerate(saved):
+            if not isinstance(pair, list | tuple) or len(pair) != 2:
+                raise ValueError(f"level source state: cache[{i}] must be a (level, seed) pair")
+            seq = seedseq_from(pair[1], f"level source state: cache[{i}] seed")
+            if seq is None:
+                raise ValueError(f"level source state: cache[{i}] has no seed")
+            cache.append((level_from(pair[0], f"level source state: cache[{i}]"), seq))
+        return root, int(count), cache
+
+    def apply_state(self, parsed: tuple[SeedSequence, int, list]) -> None:
+        """Set the output of :meth:`checked_state`."""
+        self.root, self.count, self._cache = parsed
+
     def load_state_dict(self, state: dict) -> None:
         """Continue from :meth:`state_dict` output (a source over the same entries)."""
-        try:
-            root = seedseq_from(state["root"])
-            cache = [(level_from(lv), seedseq_from(sq)) for lv, sq in state["cache"]]
-            count = int(state["count"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"level source state: malformed ({err!r})") from err
-        self.root, self.count, self._cache = root, count, cache
+        self.apply_state(self.checked_state(state))
+
+    def mark(self) -> tuple:
+        """Where the source stands now, for :meth:`rollback` (cheap: no level copies)."""
+        return seedseq_state(self.root), self.count, len(self._cache)
+
+    def rollback(self, mark: tuple) -> None:
+        """Return to a :meth:`mark` (undo the draws made since)."""
+        root, self.count, n_cache = mark
+        self.root = seedseq_from(root)
+        del self._cache[n_cache:]
 
     def take(self, n: int) -> list[tuple[Level, SeedSequence]]:
         """The next ``n`` pairs (fewer if a finite source ends)."""
@@ -197,7 +233,6 @@ class LevelSource:
         g.pattern_layers += stats.pattern_layers
         g.failed_layers += stats.failed_layers
         g.pattern_tries += stats.pattern_tries
-        g.unknown_regions += stats.unknown_regions
 
 
 def make_level_source(
@@ -245,27 +280,60 @@ def test_set(
 
     Level k has seed ``SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH, k))``. The
     levels are cached (atomically) in ``cache`` / :func:`cache_dir` ``/ "levels"``, keyed
-    by :func:`test_set_key`; a damaged cache file is rebuilt.
+    by :func:`test_set_key`, with the SHA-256 of their records stored beside them: a
+    file whose records do not match it, or that is damaged or holds another count, is
+    rebuilt. When the folder cannot be written the levels are made in memory (with a
+    warning); temporary files that a killed writer left there over
+    :data:`STALE_TMP_SECONDS` ago are removed.
     """
     cfg = load_config(task)
     seeds = _test_seeds(n)
     folder = Path(cache) if cache is not None else cache_dir() / "levels"
     path = folder / f"{cfg.name}-test{n}-s{TEST_SET_SEED}-{test_set_key(cfg)}.npz"
-    levels = None
-    if path.is_file():
-        try:
-            levels = load_levels(path)
-        except ValueError as err:
-            log.warning("rebuilding damaged test-set cache %s: %s", path, err)
-        if levels is not None and len(levels) != n:
-            levels = None
+    levels = _read_cached(path, n)
     if levels is None:
         root = SeedSequence(TEST_SET_SEED, spawn_key=(TEST_BRANCH,))
         levels = [lv for lv, _ in LevelSource([_Entry(config=cfg)], root).take(n)]
-        save_levels(levels, path)
+        _write_cached(levels, path)
     for lv in levels:
         lv.name = Path(lv.name).name
     return list(zip(levels, seeds, strict=True))
+
+
+#: a temporary file in the level cache older than this (seconds) is a dead writer's
+STALE_TMP_SECONDS = 3600
+
+
+def _read_cached(path: Path, n: int) -> list[Level] | None:
+    """The cached levels at ``path`` if the file is whole and its hash matches, else None."""
+    try:
+        if not path.is_file():
+            return None
+        with np.load(path, allow_pickle=False) as data:
+            records, digest = data["levels"], str(data["sha256"])
+        if hashlib.sha256(records.tobytes()).hexdigest() != digest:
+            raise ValueError("its records do not match their stored SHA-256")
+        levels = levels_from_archive(records, path.with_suffix(""))
+    except Exception as err:  # damaged, foreign, unreadable: rebuild it
+        log.warning("rebuilding the test-set cache %s: %s", path, err)
+        return None
+    return levels if len(levels) == n else None
+
+
+def _write_cached(levels: list[Level], path: Path) -> None:
+    records = levels_array(levels)
+    digest = np.array(hashlib.sha256(records.tobytes()).hexdigest())
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        now = time.time()
+        for tmp in path.parent.glob(".*.tmp"):  # atomic_write's, left by killed writers
+            with contextlib.suppress(OSError):
+                if now - tmp.stat().st_mtime > STALE_TMP_SECONDS:
+                    tmp.unlink()
+        with atomic_write(path) as fh:
+            np.savez_compressed(fh, levels=records, sha256=digest)
+    except OSError as err:
+        log.warning("test-set cache %s not written (%s); the levels stay in memory", path, err)
 
 
 test_set.__test__ = False  # not a pytest test when imported into a test module
