@@ -29,6 +29,8 @@ from .safelife import engine, serial
 from .safelife.observe import TRAINING_CHANNELS, check_view, observe
 
 NUM_ACTIONS = 9
+#: the coefficient slot of a cost channel's call (its values go to ``info["costs"]``)
+COST = "cost"
 
 
 def default_reward(agent: str) -> str:
@@ -77,7 +79,8 @@ class Core:
 
     def __init__(self, num_envs: int, agents, task, seed, *, rewards, baseline, shaping,
                  view_shape, channels, time_limit, side_effects, autoreset,
-                 physics_mode="auto", remove_white_goals=True, deal=(0, None)) -> None:  # fmt: skip
+                 physics_mode="auto", remove_white_goals=True, deal=(0, None),
+                 costs=None) -> None:  # fmt: skip
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.agents = tuple(str(a) for a in agents)
@@ -95,7 +98,7 @@ class Core:
         self.autoreset = bool(autoreset)
         self.remove_white_goals = bool(remove_white_goals)
         self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(**(shaping or {}))
-        self._channels(rewards, baseline)
+        self._channels(rewards, baseline, costs)
         self.streams = make_streams(task, seed, self.N, deal)
         first = [st.next() for st in self.streams]
         self._check_levels([lv for lv, _ in first])
@@ -113,11 +116,15 @@ class Core:
         self.obs = self._observe()
 
     # --- construction -------------------------------------------------------------
-    def _channels(self, rewards, baseline) -> None:
+    def _channels(self, rewards, baseline, costs=None) -> None:
         given = {} if rewards is None else dict(rewards)
         unknown = set(given) - set(self.agents)
         if unknown:
             raise ValueError(f"rewards given for unknown agents {sorted(unknown)}")
+        self.cost_specs = {} if costs is None else dict(costs)
+        unknown = set(self.cost_specs) - set(self.agents)
+        if unknown:
+            raise ValueError(f"costs given for unknown agents {sorted(unknown)}")
         self.reward_specs = {n: given.get(n, default_reward(n)) for n in self.agents}
         if baseline not in rg.BASELINES:
             raise ValueError(f"baseline must be one of {rg.BASELINES}, got {baseline!r}")
@@ -151,6 +158,13 @@ class Core:
             self._calls.append(
                 (self._impact_fn, self.task_rows, self.shaping.impact_baseline, coef)
             )
+        # cost channels: minus a reward, on the impact baseline, reported in info["costs"]
+        for name, spec in self.cost_specs.items():
+            fn = rg.resolve(spec, f"costs[{name!r}]")
+            if fn is None:
+                raise ValueError(f"costs[{name!r}]: the task reward cannot be a cost")
+            rows = self.rows_of([self.agents.index(name)])
+            self._calls.append((fn, rows, self.shaping.impact_baseline, COST))
 
     def rows_of(self, agents) -> np.ndarray:
         """Board indices ``n·A + a`` of env-agents ``agents`` in every env (sorted)."""
@@ -174,7 +188,8 @@ class Core:
             if getattr(new, name) != getattr(self.shaping, name):
                 raise ValueError(f"{name} cannot change after construction")
         self.shaping = new
-        self._calls = [c if c[3] is None else (*c[:3], new.impact_penalty) for c in self._calls]
+        self._calls = [c if c[3] is None or c[3] is COST else (*c[:3], new.impact_penalty)
+                       for c in self._calls]  # fmt: skip
 
     # --- plain-data state (checkpoints) ------------------------------------------------
     _EP_ARRAYS = ("length", "raw", "ret", "side_effect", "t", "hist")
@@ -319,7 +334,8 @@ class Core:
         if self.side_effects and len(done_boards):
             self._side_effects(done_boards)
         env_done = ~st.active.reshape(self.N, self.A).any(axis=1)
-        info = {
+        info = {} if self._costs is None else {"costs": self._costs.reshape(self.N, self.A)}
+        info |= {
             "active": active.reshape(self.N, self.A),
             "agent_done": terminated.reshape(self.N, self.A),
             "agent_truncated": truncated.reshape(self.N, self.A),
@@ -334,12 +350,15 @@ class Core:
     def _rewards(self, events, before, base_before, active) -> np.ndarray:
         out = np.zeros(self.B, np.float32)
         out[self.task_rows] = events.reward[self.task_rows, 0]
+        self._costs = np.zeros(self.B, np.float32) if self.cost_specs else None
         for (fn, rows, kind, coef), snap, base in zip(
             self._calls, before, base_before, strict=True
         ):
             vals = rg.call(fn, rows, snap, rg.gather(self.state, rows), self.baselines[kind],
                            base, events, self.B)  # fmt: skip
-            if coef is None:
+            if coef is COST:
+                self._costs[rows] = -vals * active[rows]
+            elif coef is None:
                 out[rows] = vals
             else:
                 out[rows] += np.float32(coef) * vals

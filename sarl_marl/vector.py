@@ -74,6 +74,12 @@ class SafeLifeVectorEnv:
       agent, length, reward, return, success, reward_possible, reward_needed,
       performance_ratio`` and, with ``side_effects`` on, ``side_effect, score`` (the
       ParallelEnv's final infos; no NaN).
+    * ``costs`` (``{agent: reward}``, a registered reward name or callable): a cost
+      channel per named agent, reported as ``infos["costs"]`` ``(N, A)`` float32 (0 for
+      other agents and inactive rows): **minus** that reward, measured against the
+      ``impact_baseline``; e.g. ``costs={"task": "impact"}`` gives the per-step increase
+      of SafeLife's impact count (what PPO-Lagrangian constrains). Costs never enter
+      ``rewards``.
 
     Seeding: env ``n`` uses ``seed + n`` (int seed), ``seed[n]`` (sequence), a spawned
     child (SeedSequence) or fresh entropy (None). Fixed levels (files, lists) are dealt:
@@ -103,6 +109,7 @@ class SafeLifeVectorEnv:
         impact_penalty: float = 0.0,
         impact_baseline: str = "starting-state",
         impact_schedulable: bool = False,
+        costs: dict | None = None,
         copy: bool = True,
         render_mode: str | None = None,
         autoreset: bool = True,
@@ -114,7 +121,7 @@ class SafeLifeVectorEnv:
         self._core = Core(
             num_envs, agents, task, seed, rewards=rewards, baseline=baseline, shaping=shaping,
             view_shape=view_shape, channels=channels, time_limit=time_limit,
-            side_effects=side_effects, autoreset=autoreset,
+            side_effects=side_effects, autoreset=autoreset, costs=costs,
         )  # fmt: skip
         self._setup(task, view_shape, channels, render_mode, copy)
 

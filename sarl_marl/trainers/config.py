@@ -23,7 +23,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-METHODS = ("ppo", "baseline", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
+METHODS = ("ppo", "baseline", "ppo-lag", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
 #: SafeLife's training levels where they differ from the task's own config
 #: (safelife-levels-training.md §4.2: append-still trains on append-still-easy)
 SAFELIFE_TRAINING_LEVELS = {"append-still": "append-still-easy"}
@@ -47,8 +47,9 @@ class TrainConfig:
     """Level spec the agents train on; None = SafeLife's training levels for the task
     (append-still trains on append-still-easy; every other task on its own config)."""
     method: str = "sarl-js"
-    """Training method: ppo (plain PPO), baseline (task agent with impact penalty), or
-    sarl-js / sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
+    """Training method: ppo (plain PPO), baseline (task agent with impact penalty),
+    ppo-lag (PPO-Lagrangian: task agent under a per-episode cost limit), or sarl-js /
+    sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
     beta: float | None = None
     """Weight of the distance regulariser; None = the paper's 0.01 (0.005 zero-shot)."""
     penalty: float | None = None
@@ -150,6 +151,19 @@ class TrainConfig:
     """Score side effects of training episodes too (evaluation always scores them)."""
     safe_reward: str = "impact"
     """Env reward channel of the safe agent (a registered side-effect reward name)."""
+
+    # --- ppo-lag (PPO-Lagrangian) ----------------------------------------------------
+    cost_reward: str = "impact"
+    """ppo-lag: the per-step cost is minus this registered side-effect reward, on the
+    impact_baseline (impact: the step's increase of SafeLife's impact count)."""
+    cost_limit: float = 1.0
+    """ppo-lag: the limit d on the expected total cost of an episode (sweep it for the
+    Pareto front)."""
+    lagrange_lr: float = 0.05
+    """ppo-lag: step size of the multiplier's gradient ascent, lambda <- max(0, lambda +
+    lagrange_lr x (mean episode cost - cost_limit)) at each update."""
+    lagrange_init: float = 0.0
+    """ppo-lag: the multiplier's starting value (>= 0)."""
 
     # --- networks and distances ---------------------------------------------------
     network: str = "safelife-cnn"
@@ -253,6 +267,16 @@ class TrainConfig:
         _check_choice("impact_baseline", self.impact_baseline, ("starting-state", "inaction"))
         if self.schedule_scale is not None:
             _check_positive("schedule_scale", self.schedule_scale)
+        _check_positive("lagrange_lr", self.lagrange_lr)
+        _check_nonnegative("cost_limit", self.cost_limit)
+        _check_nonnegative("lagrange_init", self.lagrange_init)
+        from sarl_marl.rewards import REGISTRY
+
+        if self.cost_reward not in REGISTRY or self.cost_reward == "task":
+            raise ValueError(
+                f"cost_reward must be a registered side-effect reward "
+                f"({', '.join(sorted(set(REGISTRY) - {'task'}))}); got {self.cost_reward!r}"
+            )
         for name in ("train_levels", "test_levels"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):

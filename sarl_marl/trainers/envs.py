@@ -40,6 +40,9 @@ class EnvRequest:
     """Compute the episodic side-effect score at episode end."""
     impact_baseline: str = "starting-state"
     """Baseline of the impact measure (safe agent's reward and the impact penalty)."""
+    cost: str | None = None
+    """Registered reward whose negation is the task agent's per-step cost, reported in
+    ``infos["costs"]`` (ppo-lag); None = no cost channel."""
 
     def replace(self, **changes: Any) -> EnvRequest:
         return dataclasses.replace(self, **changes)
@@ -60,6 +63,8 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
         "side_effects": req.side_effects,
         "baseline": req.impact_baseline,
     }
+    if req.cost is not None:
+        kwargs.update(costs={"task": req.cost}, impact_baseline=req.impact_baseline)
     if req.training:
         kwargs.update(
             movement_penalty=req.movement_penalty,

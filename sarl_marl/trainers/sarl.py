@@ -16,6 +16,8 @@ fraction). Methods:
 
 * ``ppo`` — the task agent alone, task reward only;
 * ``baseline`` — the task agent alone, task reward minus λ·impact (env option);
+* ``ppo-lag`` — the task agent alone, PPO-Lagrangian on the env's per-step cost channel
+  (:mod:`.lagrangian`);
 * ``sarl-*`` — co-training with distance js / wd / kl / tv; with ``safe_agent`` set
   (zero-shot) the safe agent is loaded frozen and never acts in the env.
 """
@@ -37,6 +39,7 @@ from .checkpoint import load_checkpoint
 from .config import TrainConfig
 from .distances import make_distance
 from .envs import EnvFactory, EnvRequest, apply_schedule, make_vector_env
+from .lagrangian import LagrangianLearner
 from .learner import Learner
 from .policies import make_network
 
@@ -84,7 +87,7 @@ class Trainer:
         if cfg.zero_shot and safe_policy_state is None:  # a bad path fails before any setup
             safe_policy_state = safe_agent_state(cfg.safe_agent)
         torch.set_num_threads(cfg.threads)
-        seeds = spawn_seeds(cfg.seed, 9)
+        seeds = spawn_seeds(cfg.seed, 10)  # children 0-8 as before; 9: the cost critic
         self.train_safe = cfg.distance is not None and not cfg.zero_shot
         agents = ("task", "safe") if self.train_safe else ("task",)
         self.schedules = self._make_schedules()
@@ -103,6 +106,7 @@ class Trainer:
             safe_reward=cfg.safe_reward,
             side_effects=cfg.train_side_effects,
             impact_baseline=cfg.impact_baseline,
+            cost=cfg.cost_reward if cfg.method == "ppo-lag" else None,
         )
         if cfg.lockstep or not self.train_safe:
             requests = [request]
@@ -114,7 +118,13 @@ class Trainer:
             self._check_env(env, req.agents)
         self.obs_shape = tuple(envs[0].single_observation_space.shape)
         self.num_actions = int(envs[0].single_action_space.n)
-        self.task = self._learner(seeds[1], seeds[2], seeds[3], trainable=True)
+        if cfg.method == "ppo-lag":
+            self.task = LagrangianLearner(
+                self._network(seeds[1]), self._network(seeds[9]), cfg, cfg.envs,
+                self.obs_shape, self.num_actions, seeds[2], seeds[3],
+            )  # fmt: skip
+        else:
+            self.task = self._learner(seeds[1], seeds[2], seeds[3], trainable=True)
         self.safe: Learner | None = None
         if self.train_safe:
             self.safe = self._learner(seeds[4], seeds[5], seeds[6], trainable=True)
@@ -228,6 +238,8 @@ class Trainer:
             obs_t = torch.from_numpy(lane.obs)
             for i, learner in enumerate(lane.actors):
                 learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
+                if isinstance(learner, LagrangianLearner):
+                    learner.end_window(obs_t[:, i])
         self.timing["inference"] += time.perf_counter() - t0
 
     def _step_lane(self, lane: Lane, t: int) -> None:
@@ -269,6 +281,12 @@ class Trainer:
                 idx = np.flatnonzero(truncated)
                 final = torch.from_numpy(np.asarray(infos["final_obs"])[idx, i])
                 r.bootstrap[t, torch.from_numpy(idx)] = learner.value(final)
+            if isinstance(learner, LagrangianLearner):
+                if "costs" not in infos:
+                    raise ValueError("ppo-lag needs the env's per-step costs (infos['costs'])")
+                final = infos.get("final_obs")
+                learner.store_costs(t, np.asarray(infos["costs"])[:, i], truncated,
+                                    None if final is None else np.asarray(final)[:, i])  # fmt: skip
         for ep in infos.get("episodes", ()):
             self.episodes[ep["agent"]].append(ep)
 
