@@ -1,5 +1,5 @@
 """``python -m sarl_marl.train``: train a task agent with PPO, the reward-penalty
-baseline or SARL co-training. Wiring only: every option is a field of
+baseline, PPO-Lagrangian or SARL co-training. Wiring only: every option is a field of
 :class:`sarl_marl.trainers.config.TrainConfig` (its docstrings are the help texts).
 
 With no arguments it runs the short default job: SARL-JS on prune-still, writing
@@ -69,7 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help=f"{text} (default: {f.default})")  # fmt: skip
         if f.name == "method":
             kwargs["choices"] = METHODS
-        parser.add_argument("--" + f.name.replace("_", "-"), dest=f.name, **kwargs)
+        flags = ["--" + f.name.replace("_", "-")]
+        if f.name == "impact_baseline":  # the issue's name for the baseline method's penalty
+            flags.append("--penalty-baseline")
+            kwargs["help"] += " (alias: --penalty-baseline)"
+        parser.add_argument(*flags, dest=f.name, **kwargs)
     return parser
 
 
