@@ -148,7 +148,7 @@ class Core:
         shaped = (self.shaping.impact_penalty != 0.0 or self.shaping.impact_schedulable) and len(
             task
         )
-        self._impact_fn = rg.resolve("impact", "impact_penalty") if shaped else None
+        self._impact_fn = rg.resolve(self.shaping.impact_reward, "impact_reward") if shaped else None
         # (fn, rows, baseline kind, coefficient or None for a channel), run each step
         self._calls = [
             (fn, rows, self.baseline, None) for fn, rows in self.groups if fn is not None
@@ -184,7 +184,7 @@ class Core:
                 "impact_penalty can only be scheduled on an env built with a non-zero "
                 "impact_penalty or with impact_schedulable=True"
             )
-        for name in ("movement_period", "impact_baseline", "impact_schedulable"):
+        for name in ("movement_period", "impact_baseline", "impact_schedulable", "impact_reward"):
             if getattr(new, name) != getattr(self.shaping, name):
                 raise ValueError(f"{name} cannot change after construction")
         self.shaping = new

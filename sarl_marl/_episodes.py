@@ -27,6 +27,7 @@ class Shaping:
     impact_penalty: float = 0.0  #: coefficient of SafeLife's impact penalty (§6.6)
     impact_baseline: str = "starting-state"
     impact_schedulable: bool = False  #: track impact even at coefficient 0 (for schedules)
+    impact_reward: str = "impact"  #: registered reward the penalty adds coef × of
 
     def __post_init__(self) -> None:
         for name in ("movement_penalty", "exit_bonus", "impact_penalty"):
@@ -40,6 +41,11 @@ class Shaping:
             )
         if self.impact_baseline not in rg.BASELINES:
             raise ValueError(f"impact_baseline must be one of {rg.BASELINES}")
+        if not isinstance(self.impact_reward, str) or self.impact_reward == "task":
+            raise ValueError(
+                f"impact_reward must be a registered side-effect reward name, got "
+                f"{self.impact_reward!r}"
+            )
 
 
 @dataclass

@@ -74,6 +74,9 @@ class SafeLifeVectorEnv:
       agent, length, reward, return, success, reward_possible, reward_needed,
       performance_ratio`` and, with ``side_effects`` on, ``side_effect, score`` (the
       ParallelEnv's final infos; no NaN).
+    * ``impact_reward`` (default ``"impact"``): the registered reward whose
+      ``impact_penalty`` × value the ``task`` channel's shaping adds (on
+      ``impact_baseline``); the penalty method's reward transform.
     * ``costs`` (``{agent: reward}``, a registered reward name or callable): a cost
       channel per named agent, reported as ``infos["costs"]`` ``(N, A)`` float32 (0 for
       other agents and inactive rows): **minus** that reward, measured against the
@@ -109,6 +112,7 @@ class SafeLifeVectorEnv:
         impact_penalty: float = 0.0,
         impact_baseline: str = "starting-state",
         impact_schedulable: bool = False,
+        impact_reward: str = "impact",
         costs: dict | None = None,
         copy: bool = True,
         render_mode: str | None = None,
@@ -117,7 +121,7 @@ class SafeLifeVectorEnv:
         check_render_mode(render_mode)
         shaping = Shaping(movement_penalty, movement_period, exit_bonus,
                           min_performance_fraction, impact_penalty, impact_baseline,
-                          impact_schedulable)  # fmt: skip
+                          impact_schedulable, impact_reward)  # fmt: skip
         self._core = Core(
             num_envs, agents, task, seed, rewards=rewards, baseline=baseline, shaping=shaping,
             view_shape=view_shape, channels=channels, time_limit=time_limit,

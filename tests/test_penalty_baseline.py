@@ -49,3 +49,31 @@ def test_penalty_is_coef_times_impact_on_its_baseline():
             diffs.append(r_pen - r_plain)
         shaped[kind] = np.array(diffs)
     assert not np.allclose(shaped["starting-state"], shaped["inaction"])
+
+
+def test_penalty_reward_picks_the_registered_reward_of_the_transform():
+    """penalty_reward: the penalty is coef × that reward (here impact-weighted), and the
+    trainer passes it to the env."""
+    req = EnvRequest(num_envs=2, agents=("task",), seed=3, levels="prune-spawn",
+                     impact_penalty=0.5, penalty_reward="impact-weighted")  # fmt: skip
+    pen = SafeLifeVectorEnv(**vector_env_kwargs(req))
+    plain = SafeLifeVectorEnv(**vector_env_kwargs(req.replace(impact_penalty=0.0)))
+    chan = SafeLifeVectorEnv(num_envs=2, task="prune-spawn", agents=("task",), seed=3,
+                             rewards={"task": "impact-weighted"}, baseline="starting-state")  # fmt: skip
+    for env in (pen, plain, chan):
+        env.reset(seed=3)
+    rng = np.random.default_rng(2)
+    for _ in range(60):
+        acts = rng.integers(0, 9, (2, 1))
+        r_pen, r_plain, r_w = (env.step(acts)[1] for env in (pen, plain, chan))
+        np.testing.assert_allclose(r_pen, r_plain + np.float32(0.5) * r_w, atol=1e-5)
+    cfg, _ = config_from_args(["--method", "baseline", "--penalty-reward", "impact-weighted",
+                               "--envs", "2", "--progress", "false"])  # fmt: skip
+    assert Trainer(cfg).lanes[0].request.penalty_reward == "impact-weighted"
+    for bad in ("task", "no-such-reward"):
+        try:
+            config_from_args(["--penalty-reward", bad])
+        except SystemExit as exc:
+            assert exc.code == 2
+        else:
+            raise AssertionError(f"penalty_reward={bad!r} was accepted")

@@ -147,6 +147,9 @@ class TrainConfig:
     impact_baseline: str = "starting-state"
     """Baseline of SafeLife's impact measure, both for the safe agent's reward and for
     the baseline method's penalty: starting-state (SafeLife's default) or inaction."""
+    penalty_reward: str = "impact"
+    """Registered side-effect reward that the penalty adds penalty x of to the task
+    reward (impact: minus the step's change of SafeLife's impact count)."""
     train_side_effects: bool = False
     """Score side effects of training episodes too (evaluation always scores them)."""
     safe_reward: str = "impact"
@@ -272,11 +275,13 @@ class TrainConfig:
         _check_nonnegative("lagrange_init", self.lagrange_init)
         from sarl_marl.rewards import REGISTRY
 
-        if self.cost_reward not in REGISTRY or self.cost_reward == "task":
-            raise ValueError(
-                f"cost_reward must be a registered side-effect reward "
-                f"({', '.join(sorted(set(REGISTRY) - {'task'}))}); got {self.cost_reward!r}"
-            )
+        for name in ("cost_reward", "penalty_reward", "safe_reward"):
+            value = getattr(self, name)
+            if value not in REGISTRY or value == "task":
+                raise ValueError(
+                    f"{name} must be a registered side-effect reward "
+                    f"({', '.join(sorted(set(REGISTRY) - {'task'}))}); got {value!r}"
+                )
         for name in ("train_levels", "test_levels"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):

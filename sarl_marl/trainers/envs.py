@@ -40,6 +40,8 @@ class EnvRequest:
     """Compute the episodic side-effect score at episode end."""
     impact_baseline: str = "starting-state"
     """Baseline of the impact measure (safe agent's reward and the impact penalty)."""
+    penalty_reward: str = "impact"
+    """Registered reward whose impact_penalty x value shapes the task reward."""
     cost: str | None = None
     """Registered reward whose negation is the task agent's per-step cost, reported in
     ``infos["costs"]`` (ppo-lag); None = no cost channel."""
@@ -72,6 +74,7 @@ def vector_env_kwargs(req: EnvRequest) -> dict[str, Any]:
             impact_penalty=req.impact_penalty,
             impact_schedulable=req.impact_schedulable,
             impact_baseline=req.impact_baseline,
+            impact_reward=req.penalty_reward,
             min_performance_fraction=req.min_performance_fraction,
         )
     return kwargs

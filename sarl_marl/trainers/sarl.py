@@ -106,6 +106,7 @@ class Trainer:
             safe_reward=cfg.safe_reward,
             side_effects=cfg.train_side_effects,
             impact_baseline=cfg.impact_baseline,
+            penalty_reward=cfg.penalty_reward,
             cost=cfg.cost_reward if cfg.method == "ppo-lag" else None,
         )
         if cfg.lockstep or not self.train_safe:
