@@ -203,8 +203,11 @@ class TrainConfig:
     # ---------------------------------------------------------------------------------
     @property
     def distance(self) -> str | None:
-        """Distance name of the method (None for ppo and baseline)."""
-        return DISTANCE_OF_METHOD.get(self.method)
+        """Distance name of the method (None for ppo, baseline and ppo-lag); a method
+        ``sarl-<name>`` of a registered distance (trainers.distances) gives ``name``."""
+        if self.method in DISTANCE_OF_METHOD:
+            return DISTANCE_OF_METHOD[self.method]
+        return self.method[5:] if self.method.startswith("sarl-") else None
 
     @property
     def zero_shot(self) -> bool:
@@ -263,7 +266,16 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the first bad field; return self."""
-        _check_choice("method", self.method, METHODS)
+        if self.method not in METHODS:
+            from .distances import _REGISTERED
+
+            if not (self.method.startswith("sarl-") and self.method[5:] in _REGISTERED):
+                registered = ", ".join(f"sarl-{n}" for n in _REGISTERED)
+                raise ValueError(
+                    f"method must be one of {', '.join(METHODS)}"
+                    f"{' or a registered ' + registered if registered else ''}; "
+                    f"got {self.method!r}"
+                )
         _check_choice("advantage", self.advantage, ("safelife", "gae"))
         _check_choice("truncation", self.truncation, ("terminal", "bootstrap"))
         _check_choice("kl_direction", self.kl_direction, ("task-safe", "safe-task"))

@@ -13,6 +13,9 @@ returns a scalar. The closed-form ones are per-state values averaged over the ba
 two *batches* of behaviour embeddings (action-probability vectors), estimated by its
 dual with random-Fourier-feature test functions (Pacchiano et al. 2019), the dual
 coefficients fitted by gradient ascent and warm-started between calls.
+
+:func:`register_distance` adds a per-state distance of one's own: method
+``sarl-<name>`` then trains with it (the SARL loss term, docs/trainers.md).
 """
 
 from __future__ import annotations
@@ -147,8 +150,34 @@ class MeanDistance:
             raise ValueError(f"unexpected distance state keys: {sorted(state)}")
 
 
+BUILTIN = ("js", "kl", "kl-reverse", "tv", "wd")
+_REGISTERED: dict[str, Callable[[Tensor, Tensor], Tensor]] = {}
+
+
+def register_distance(name: str, fn: Callable[[Tensor, Tensor], Tensor]) -> None:
+    """Register a per-state distance ``fn(logp_task, logp_safe) -> (B,)`` of two (B, K)
+    log-probability batches (the first differentiable, the second a fixed target) under
+    ``name``: ``TrainConfig(method=f"sarl-{name}")`` then regularises the task agent with
+    β·mean fn (as :class:`MeanDistance`)."""
+    if not isinstance(name, str) or not name or "/" in name:
+        raise ValueError(f"distance name must be a non-empty string without '/', got {name!r}")
+    if name in BUILTIN or name in _REGISTERED:
+        raise ValueError(f"distance {name!r} is already defined")
+    if not callable(fn):
+        raise ValueError(f"distance {name!r}: fn must be callable, got {fn!r}")
+    _REGISTERED[name] = fn
+
+
+def distance_names() -> tuple[str, ...]:
+    """Built-in and registered distance names (``sarl-<name>`` methods)."""
+    return (*BUILTIN, *_REGISTERED)
+
+
 def make_distance(name: str, num_actions: int, seed: int = 0, **wd_options) -> Callable:
-    """Distance by name: js, kl (task‖safe), kl-reverse (safe‖task), tv, wd."""
+    """Distance by name: js, kl (task‖safe), kl-reverse (safe‖task), tv, wd, or a
+    registered one."""
+    if name in _REGISTERED:
+        return MeanDistance(_REGISTERED[name])
     if name == "js":
         return MeanDistance(js_divergence)
     if name == "kl":
@@ -159,4 +188,4 @@ def make_distance(name: str, num_actions: int, seed: int = 0, **wd_options) -> C
         return MeanDistance(total_variation)
     if name == "wd":
         return WassersteinDual(num_actions, seed=seed, **wd_options)
-    raise ValueError(f"unknown distance {name!r}; known: js, kl, kl-reverse, tv, wd")
+    raise ValueError(f"unknown distance {name!r}; known: {', '.join(distance_names())}")
