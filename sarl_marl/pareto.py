@@ -3,9 +3,10 @@
 Reads run folders as ``python -m sarl_marl.train`` writes them (``config.json``,
 ``evaluations.json``) and needs neither Ray nor torch:
 
-* :func:`load_run` — one run's setting (task, method, β, λ, seed), its champions and
-  its final evaluation;
-* :func:`aggregate` — one row per setting (task, method, β, λ) over seeds: each
+* :func:`load_run` — one run's setting (task, method, β, λ, ppo-lag's cost limit d,
+  seed), its champions and its final evaluation; the method is labelled
+  ``zero-shot`` and/or ``inaction`` (its impact baseline) where that applies;
+* :func:`aggregate` — one row per setting (task, method, β, λ, d) over seeds: each
   champion metric and the final evaluation's metrics, with standard errors;
 * :func:`pareto_front` — the non-dominated points (side effect: lower is better,
   performance ratio: higher is better);
@@ -31,7 +32,7 @@ from ._atomic import atomic_write
 
 CHAMPIONS = ("length", "performance_ratio", "side_effect")
 FINAL = ("performance_ratio", "side_effect", "length", "success", "score")
-KEY = ("task", "method", "beta", "penalty")
+KEY = ("task", "method", "beta", "penalty", "cost_limit")
 
 
 def load_run(run_dir: str | Path) -> dict[str, Any]:
@@ -48,9 +49,11 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
     return {
         "run": str(run_dir),
         "task": cfg["task"],
-        "method": cfg["method"] + (" zero-shot" if cfg.get("safe_agent") else ""),
+        "method": cfg["method"] + (" zero-shot" if cfg.get("safe_agent") else "")
+        + (" inaction" if cfg.get("impact_baseline") == "inaction" else ""),
         "beta": _beta(cfg),
         "penalty": _penalty(cfg),
+        "cost_limit": _cost_limit(cfg),
         "seed": int(cfg["seed"]),
         "champions": evals["champions"],
         "final": evals["evaluations"][-1],
@@ -71,6 +74,14 @@ def _penalty(cfg: dict[str, Any]) -> float:
     return 0.3 if cfg["method"] == "baseline" else 0.0
 
 
+def _cost_limit(cfg: dict[str, Any]) -> float:
+    if cfg["method"] != "ppo-lag":
+        return 0.0
+    from sarl_marl.trainers.config import TrainConfig  # stdlib only: no torch
+
+    return float(cfg.get("cost_limit", TrainConfig.cost_limit))
+
+
 def _mean_se(values: Sequence[float], own_se: Sequence[float]) -> tuple[float, float]:
     vals = np.asarray(values, dtype=float)
     if len(vals) >= 2:
@@ -79,7 +90,7 @@ def _mean_se(values: Sequence[float], own_se: Sequence[float]) -> tuple[float, f
 
 
 def aggregate(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (task, method, β, λ), sorted; metrics averaged over seeds."""
+    """One row per (task, method, β, λ, d), sorted; metrics averaged over seeds."""
     if not runs:
         raise ValueError("no runs to aggregate")
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -141,11 +152,12 @@ def table_csv(rows: Sequence[dict[str, Any]]) -> str:
 
 def table_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """Champion metrics as ``mean ± se`` (one row per setting)."""
-    head = ["task", "method", "β", "λ", "seeds"] + [f"champion {m}" for m in CHAMPIONS]
+    head = ["task", "method", "β", "λ", "d", "seeds"] + [f"champion {m}" for m in CHAMPIONS]
     head += ["final performance", "final side effect"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["task"], r["method"], _g(r["beta"]), _g(r["penalty"]), str(r["seeds"])]
+        cells = [r["task"], r["method"], _g(r["beta"]), _g(r["penalty"]),
+                 _g(r.get("cost_limit", 0.0)), str(r["seeds"])]  # fmt: skip
         cells += [_pm(r, f"champion_{m}") for m in CHAMPIONS]
         cells += [_pm(r, "final_performance_ratio"), _pm(r, "final_side_effect")]
         lines.append("| " + " | ".join(cells) + " |")
@@ -178,8 +190,10 @@ def write_table(rows: Sequence[dict[str, Any]], out_dir: str | Path) -> tuple[Pa
 def _label(row: dict[str, Any]) -> str:
     if row["method"].startswith("sarl-"):
         return f"β={row['beta']:g}"
-    if row["method"] == "baseline":
+    if row["method"].startswith("baseline"):
         return f"λ={row['penalty']:g}"
+    if row["method"].startswith("ppo-lag"):
+        return f"d={row['cost_limit']:g}"
     return "ppo"
 
 

@@ -1,9 +1,11 @@
 """``python -m sarl_marl.sweep``: a grid of our own training runs as Ray Tune trials.
 
-The grid is task × method × (β for sarl-* methods, λ for the baseline) × seed; plain
-``ppo`` has neither. Every trial is one ``sarl_marl.trainers.runner.run_training`` call
-that writes its run folder exactly as ``python -m sarl_marl.train`` does, under
-``<out>/runs/<task>-<method>-b<β>-l<λ>-s<seed>``. Ray runs on the local machine by
+The grid is task × method × (β for sarl-* methods, λ for the baselines, the cost limit
+d for ppo-lag) × seed; plain ``ppo`` has none. ``baseline-inaction`` is the baseline
+with ``impact_baseline=inaction``. Every trial is one
+``sarl_marl.trainers.runner.run_training`` call that writes its run folder exactly as
+``python -m sarl_marl.train`` does, under ``<out>/runs/<task>-<method>-b<β>-l<λ>-s<seed>``
+(``...-l<λ>-c<d>-s<seed>`` for ppo-lag). Ray runs on the local machine by
 default (``--num-cpus`` caps it) and joins a running cluster with ``--address``
 (``auto`` or ``ray://host:10001``; ``--out`` must then be a path every node shares,
 and ``sarl_marl`` must be installed on every node).
@@ -11,7 +13,7 @@ and ``sarl_marl`` must be installed on every node).
 After the trials, the run folders are aggregated (:mod:`sarl_marl.pareto`):
 ``<out>/results.csv`` and ``results.md`` (champion metrics with standard errors)
 and ``<out>/pareto-<task>.png`` (performance ratio against episodic side effect
-across β and λ, the non-dominated settings marked and joined). ``--aggregate-only``
+across β, λ and d, the non-dominated settings marked and joined). ``--aggregate-only``
 redoes this from existing run folders without Ray.
 
     python -m sarl_marl.sweep --tasks prune-still --methods sarl-js baseline \\
@@ -53,7 +55,9 @@ __all__ = ["SWEEP_METHODS", "ZERO_SHOT_DONORS", "aggregate_dir", "main", "make_g
 
 #: the sweep's methods: TrainConfig's, plus zero-shot SARL with a donor's safe agent
 ZERO_SHOT = {"zero-shot-js": "sarl-js", "zero-shot-wd": "sarl-wd"}
-SWEEP_METHODS = (*METHODS, *ZERO_SHOT)
+#: methods that are a TrainConfig method with fixed settings
+VARIANTS = {"baseline-inaction": ("baseline", {"impact_baseline": "inaction"})}
+SWEEP_METHODS = (*METHODS, *VARIANTS, *ZERO_SHOT)
 #: the paper's zero-shot pairing: task -> the task whose safe agent regularises it
 ZERO_SHOT_DONORS = {"prune-still": "append-still", "prune-dynamic": "append-still",
                     "append-still": "prune-still", "append-dynamic": "prune-still"}  # fmt: skip
@@ -66,13 +70,18 @@ def _fmt(v: float) -> str:
 
 def trial_name(trial: dict[str, Any]) -> str:
     """Run-folder name of a trial: ``<task>-<method>-b<β>-l<λ>-s<seed>`` (method
-    ``zero-shot-js``/``-wd`` for zero-shot trials)."""
+    ``zero-shot-js``/``-wd`` for zero-shot trials, ``baseline-inaction``; ``-c<d>``
+    after λ for ppo-lag)."""
     beta = trial.get("beta") or 0.0
     pen = trial.get("penalty") or 0.0
     method = trial["method"]
     if trial.get("safe_agent"):
         method = {v: k for k, v in ZERO_SHOT.items()}[method]
-    return f"{trial['task']}-{method}-b{_fmt(beta)}-l{_fmt(pen)}-s{trial['seed']}"
+    for name, (base, fixed) in VARIANTS.items():
+        if method == base and all(trial.get(k) == v for k, v in fixed.items()):
+            method = name
+    limit = f"-c{_fmt(trial['cost_limit'])}" if trial["method"] == "ppo-lag" else ""
+    return f"{trial['task']}-{method}-b{_fmt(beta)}-l{_fmt(pen)}{limit}-s{trial['seed']}"
 
 
 def make_grid(
@@ -84,6 +93,7 @@ def make_grid(
     base: dict[str, Any] | None = None,
     root: str | Path = "sweeps/sweep",
     zero_shot_betas: Sequence[float] = (0.005,),
+    cost_limits: Sequence[float] = (1.0,),
 ) -> list[dict[str, Any]]:
     """The trials' config mappings (validated as TrainConfigs), in grid order; zero-shot
     trials (``safe_agent`` = their donor run's final checkpoint) come last."""
@@ -97,20 +107,30 @@ def make_grid(
         raise ValueError("betas must not be empty when a sarl-* method is swept")
     if any(m in ZERO_SHOT for m in methods) and not zero_shot_betas:
         raise ValueError("zero_shot_betas must not be empty when zero-shot SARL is swept")
-    if "baseline" in methods and not penalties:
+    if any(m.startswith("baseline") for m in methods) and not penalties:
         raise ValueError("penalties must not be empty when the baseline is swept")
+    if "ppo-lag" in methods and not cost_limits:
+        raise ValueError("cost_limits must not be empty when ppo-lag is swept")
     base = dict(base or {})
-    for key in ("task", "method", "beta", "penalty", "seed", "out", "resume", "safe_agent"):
+    for key in ("task", "method", "beta", "penalty", "cost_limit", "seed", "out", "resume",
+                "safe_agent"):  # fmt: skip
         if key in base:
             raise ValueError(f"--set {key}=... is not allowed: the sweep sets {key}")
+    for name in (m for m in methods if m in VARIANTS):
+        clash = sorted(set(VARIANTS[name][1]) & set(base))
+        if clash:
+            raise ValueError(f"--set {clash[0]}=... is not allowed with {name}, which sets it")
     trials, zero_shot = [], []
     for task in tasks:
         for method in methods:
-            knobs = _knobs(method, betas, penalties, zero_shot_betas)
-            for beta, penalty in knobs:
+            knobs = _knobs(method, betas, penalties, zero_shot_betas, cost_limits)
+            name, fixed = VARIANTS.get(method, (ZERO_SHOT.get(method, method), {}))
+            for beta, penalty, limit in knobs:
                 for seed in seeds:
-                    t = {**base, "task": task, "method": ZERO_SHOT.get(method, method),
-                         "beta": beta, "penalty": penalty, "seed": int(seed)}  # fmt: skip
+                    t = {**base, **fixed, "task": task, "method": name, "beta": beta,
+                         "penalty": penalty, "seed": int(seed)}  # fmt: skip
+                    if limit is not None:
+                        t["cost_limit"] = limit
                     if method in ZERO_SHOT:
                         t["safe_agent"] = str(_donor_checkpoint(task, int(seed), base, root))
                     t["out"] = str(Path(root) / "runs" / trial_name(t))
@@ -146,14 +166,17 @@ def _donor_checkpoint(task: str, seed: int, base: dict[str, Any], root) -> Path:
     return Path(root) / "runs" / trial_name(donor) / f"checkpoint-{_steps(donor)}.pt"
 
 
-def _knobs(method: str, betas, penalties, zero_shot_betas) -> list[tuple[float | None, float | None]]:
+def _knobs(method: str, betas, penalties, zero_shot_betas, cost_limits) -> list[tuple]:
+    """(β, λ, d) of each setting of ``method`` (None: not set)."""
     if method in ZERO_SHOT:
-        return [(float(b), None) for b in zero_shot_betas]
+        return [(float(b), None, None) for b in zero_shot_betas]
     if method.startswith("sarl-"):
-        return [(float(b), None) for b in betas]
-    if method == "baseline":
-        return [(None, float(p)) for p in penalties]
-    return [(None, None)]
+        return [(float(b), None, None) for b in betas]
+    if method.startswith("baseline"):
+        return [(None, float(p), None) for p in penalties]
+    if method == "ppo-lag":
+        return [(None, None, float(d)) for d in cost_limits]
+    return [(None, None, None)]
 
 
 #: config fields that may differ between a trial and its folder's earlier run
@@ -333,7 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--betas", nargs="*", type=float, default=[0.01],
                    help="β values of the sarl-* methods (paper: 0.01)")  # fmt: skip
     p.add_argument("--penalties", nargs="*", type=float, default=[0.3],
-                   help="λ values of the baseline (paper: 0.3)")  # fmt: skip
+                   help="λ values of the baseline and baseline-inaction (paper: 0.3)")  # fmt: skip
+    p.add_argument("--cost-limits", nargs="*", type=float, default=[1.0],
+                   help="cost limits d (per episode) of ppo-lag")  # fmt: skip
     p.add_argument("--zero-shot-betas", nargs="*", type=float, default=[0.005],
                    help="β values of zero-shot-js/-wd (paper: 0.005)")  # fmt: skip
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
@@ -363,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.steps is not None:
                 base["steps"] = args.steps
             trials = make_grid(args.tasks, args.methods, args.betas, args.penalties, args.seeds,
-                               base, args.out, args.zero_shot_betas)  # fmt: skip
+                               base, args.out, args.zero_shot_betas, args.cost_limits)  # fmt: skip
             print(f"{len(trials)} trials -> {args.out}", file=sys.stderr)
             rows = run_sweep(trials, args.out, args.address, args.num_cpus, args.cpus_per_trial,
                              args.max_concurrent, args.backend, args.workers)  # fmt: skip

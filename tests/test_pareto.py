@@ -33,10 +33,10 @@ def test_front_edge_cases():
         pareto.pareto_front([0.1, 0.2], [0.3])
 
 
-def _write_run(path, method, seed, beta=None, penalty=None, champ=None, final=None):
+def _write_run(path, method, seed, beta=None, penalty=None, champ=None, final=None, **extra):
     path.mkdir(parents=True)
     cfg = {"task": "prune-still", "method": method, "seed": seed, "beta": beta,
-           "penalty": penalty, "safe_agent": None}  # fmt: skip
+           "penalty": penalty, "safe_agent": None, **extra}  # fmt: skip
     (path / "config.json").write_text(json.dumps(cfg))
     champions = {m: {m: v, f"{m}_se": 0.01} for m, v in champ.items()}
     evals = [{"step": 0, **{k: 0.0 for k in final}}, {"step": 100, **final}]
@@ -71,10 +71,10 @@ def test_aggregate_means_and_standard_errors(tmp_path):
     assert base["final_side_effect_se"] == 0.02
     csv_path, md_path = pareto.write_table(rows, tmp_path / "out")
     lines = csv_path.read_text().splitlines()
-    assert lines[0].startswith("task,method,beta,penalty,seeds,champion_length")
+    assert lines[0].startswith("task,method,beta,penalty,cost_limit,seeds,champion_length")
     assert len(lines) == 3
     md = md_path.read_text()
-    assert "| prune-still | sarl-js | 0.01 | 0 | 2 | 450.000 ± 50.000 |" in md
+    assert "| prune-still | sarl-js | 0.01 | 0 | 0 | 2 | 450.000 ± 50.000 |" in md
     (png,) = pareto.plot_pareto(rows, tmp_path / "out")
     assert png.name == "pareto-prune-still.png" and png.read_bytes()[:4] == b"\x89PNG"
     front = pareto.front_rows(rows)
@@ -88,3 +88,21 @@ def test_bad_run_folder_raises(tmp_path):
         pareto.aggregate([])
     with pytest.raises(ValueError, match="point"):
         pareto.plot_pareto([], tmp_path, point="best")
+
+
+def test_ppo_lag_cost_limits_and_the_inaction_baseline_are_settings_of_their_own(tmp_path):
+    champ = {"length": 400.0, "performance_ratio": 0.6, "side_effect": 0.2}
+    final = {"performance_ratio": 0.5, "performance_ratio_se": 0.05, "side_effect": 0.3,
+             "side_effect_se": 0.02}  # fmt: skip
+    _write_run(tmp_path / "a", "ppo-lag", 0, champ=champ, final=final, cost_limit=0.5)
+    _write_run(tmp_path / "b", "ppo-lag", 0, champ=champ, final=final, cost_limit=2.0)
+    _write_run(tmp_path / "c", "baseline", 0, champ=champ, final=final,
+               impact_baseline="inaction")  # fmt: skip
+    _write_run(tmp_path / "d", "baseline", 0, champ=champ, final=final,
+               impact_baseline="starting-state")  # fmt: skip
+    rows = pareto.aggregate([pareto.load_run(tmp_path / n) for n in "abcd"])
+    assert [(r["method"], r["penalty"], r["cost_limit"]) for r in rows] == [
+        ("baseline", 0.3, 0.0), ("baseline inaction", 0.3, 0.0),
+        ("ppo-lag", 0.0, 0.5), ("ppo-lag", 0.0, 2.0),
+    ]  # fmt: skip
+    assert [pareto._label(r) for r in rows] == ["λ=0.3", "λ=0.3", "d=0.5", "d=2"]

@@ -30,6 +30,25 @@ def test_grid_sweeps_beta_for_sarl_and_lambda_for_the_baseline(tmp_path):
     assert all(t["steps"] == 16 for t in trials)
 
 
+def test_grid_sweeps_the_cost_limit_of_ppo_lag_and_the_inaction_baseline(tmp_path):
+    trials = sweep.make_grid(["prune-still"], ["ppo-lag", "baseline", "baseline-inaction"],
+                             [], [0.3], [0], TINY, tmp_path, cost_limits=[0.5, 2])  # fmt: skip
+    names = [Path(t["out"]).name for t in trials]
+    assert names == ["prune-still-ppo-lag-b0-l0-c0.5-s0", "prune-still-ppo-lag-b0-l0-c2-s0",
+                     "prune-still-baseline-b0-l0.3-s0",
+                     "prune-still-baseline-inaction-b0-l0.3-s0"]  # fmt: skip
+    assert [t.get("cost_limit") for t in trials] == [0.5, 2.0, None, None]
+    assert [t.get("impact_baseline") for t in trials] == [None, None, None, "inaction"]
+    assert trials[3]["method"] == "baseline"
+    with pytest.raises(ValueError, match="cost_limits"):
+        sweep.make_grid(["prune-still"], ["ppo-lag"], [], [], [0], TINY, tmp_path, cost_limits=[])
+    with pytest.raises(ValueError, match="the sweep sets cost_limit"):
+        sweep.make_grid(["prune-still"], ["ppo-lag"], [], [], [0], {"cost_limit": 1.0})
+    with pytest.raises(ValueError, match="impact_baseline"):
+        sweep.make_grid(["prune-still"], ["baseline-inaction"], [], [0.3], [0],
+                        {"impact_baseline": "starting-state"})  # fmt: skip
+
+
 def test_grid_bad_input():
     with pytest.raises(ValueError, match="unknown"):
         sweep.make_grid(["prune-still"], ["dqn"], [0.01], [0.3], [0])
@@ -86,8 +105,8 @@ def test_two_trial_sweep_writes_runs_table_and_plot(local_ray, tmp_path):
             assert float(row[f"champion_{metric}_se"]) == evals["champions"][metric][f"{metric}_se"]
         assert float(row["final_side_effect"]) == evals["evaluations"][-1]["side_effect"]
     md = (tmp_path / "results.md").read_text()
-    assert "| prune-still | sarl-js | 0.02 | 0 | 1 |" in md
-    assert "| prune-still | baseline | 0 | 0.5 | 1 |" in md
+    assert "| prune-still | sarl-js | 0.02 | 0 | 0 | 1 |" in md
+    assert "| prune-still | baseline | 0 | 0.5 | 0 | 1 |" in md
     png = tmp_path / "pareto-prune-still.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from matplotlib.image import imread
