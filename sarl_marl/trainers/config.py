@@ -23,7 +23,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-METHODS = ("ppo", "baseline", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
+METHODS = ("ppo", "baseline", "ppo-lag", "sarl-js", "sarl-wd", "sarl-kl", "sarl-tv")
 #: SafeLife's training levels where they differ from the task's own config
 #: (safelife-levels-training.md §4.2: append-still trains on append-still-easy)
 SAFELIFE_TRAINING_LEVELS = {"append-still": "append-still-easy"}
@@ -49,8 +49,9 @@ class TrainConfig:
     """Level spec the agents train on; None = SafeLife's training levels for the task
     (append-still trains on append-still-easy; every other task on its own config)."""
     method: str = "sarl-js"
-    """Training method: ppo (plain PPO), baseline (task agent with impact penalty), or
-    sarl-js / sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
+    """Training method: ppo (plain PPO), baseline (task agent with impact penalty),
+    ppo-lag (PPO-Lagrangian: task agent under a per-episode cost limit), or sarl-js /
+    sarl-wd / sarl-kl / sarl-tv (co-training with that distance)."""
     beta: float | None = None
     """Weight of the distance regulariser; None = the paper's 0.01 (0.005 zero-shot)."""
     penalty: float | None = None
@@ -159,10 +160,26 @@ class TrainConfig:
     impact_baseline: str = "starting-state"
     """Baseline of SafeLife's impact measure, both for the safe agent's reward and for
     the baseline method's penalty: starting-state (SafeLife's default) or inaction."""
+    penalty_reward: str = "impact"
+    """Registered side-effect reward that the penalty adds penalty x of to the task
+    reward (impact: minus the step's change of SafeLife's impact count)."""
     train_side_effects: bool = False
     """Score side effects of training episodes too (evaluation always scores them)."""
     safe_reward: str = "impact"
     """Env reward channel of the safe agent (a registered side-effect reward name)."""
+
+    # --- ppo-lag (PPO-Lagrangian) ----------------------------------------------------
+    cost_reward: str = "impact"
+    """ppo-lag: the per-step cost is minus this registered side-effect reward, on the
+    impact_baseline (impact: the step's increase of SafeLife's impact count)."""
+    cost_limit: float = 1.0
+    """ppo-lag: the limit d on the expected total cost of an episode (sweep it for the
+    Pareto front)."""
+    lagrange_lr: float = 0.05
+    """ppo-lag: step size of the multiplier's gradient ascent, lambda <- max(0, lambda +
+    lagrange_lr x (mean episode cost - cost_limit)) at each update."""
+    lagrange_init: float = 0.0
+    """ppo-lag: the multiplier's starting value (>= 0)."""
 
     # --- networks and distances ---------------------------------------------------
     network: str = "safelife-cnn"
@@ -199,8 +216,11 @@ class TrainConfig:
     # ---------------------------------------------------------------------------------
     @property
     def distance(self) -> str | None:
-        """Distance name of the method (None for ppo and baseline)."""
-        return DISTANCE_OF_METHOD.get(self.method)
+        """Distance name of the method (None for ppo, baseline and ppo-lag); a method
+        ``sarl-<name>`` of a registered distance (trainers.distances) gives ``name``."""
+        if self.method in DISTANCE_OF_METHOD:
+            return DISTANCE_OF_METHOD[self.method]
+        return self.method[5:] if self.method.startswith("sarl-") else None
 
     @property
     def zero_shot(self) -> bool:
@@ -266,13 +286,34 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the first bad field; return self."""
-        _check_choice("method", self.method, METHODS)
+        if self.method not in METHODS:
+            from .distances import _REGISTERED
+
+            if not (self.method.startswith("sarl-") and self.method[5:] in _REGISTERED):
+                registered = ", ".join(f"sarl-{n}" for n in _REGISTERED)
+                raise ValueError(
+                    f"method must be one of {', '.join(METHODS)}"
+                    f"{' or a registered ' + registered if registered else ''}; "
+                    f"got {self.method!r}"
+                )
         _check_choice("advantage", self.advantage, ("safelife", "gae"))
         _check_choice("truncation", self.truncation, ("terminal", "bootstrap"))
         _check_choice("kl_direction", self.kl_direction, ("task-safe", "safe-task"))
         _check_choice("impact_baseline", self.impact_baseline, ("starting-state", "inaction"))
         if self.schedule_scale is not None:
             _check_positive("schedule_scale", self.schedule_scale)
+        _check_positive("lagrange_lr", self.lagrange_lr)
+        _check_nonnegative("cost_limit", self.cost_limit)
+        _check_nonnegative("lagrange_init", self.lagrange_init)
+        from sarl_marl.rewards import REGISTRY
+
+        for name in ("cost_reward", "penalty_reward", "safe_reward"):
+            value = getattr(self, name)
+            if value not in REGISTRY or value == "task":
+                raise ValueError(
+                    f"{name} must be a registered side-effect reward "
+                    f"({', '.join(sorted(set(REGISTRY) - {'task'}))}); got {value!r}"
+                )
         for name in ("train_levels", "test_levels"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):
