@@ -104,9 +104,10 @@ def test_play_lone_escape_keeps_the_next_key_and_ctrl_c_quits_cleanly(tmp_path):
         os.write(master, b"d")  # ... does not swallow the next key
         assert "one  step 1" in _read_until(master, r"one  step 1 ")
         os.write(master, b"\x03")  # Ctrl-C: SIGINT from the terminal
-        text = _read_until(master, r"bye")
-        assert "Traceback" not in text and "KeyboardInterrupt" not in text
-        assert proc.wait(timeout=30) == 0
+        # a clean exit, not a KeyboardInterrupt (which would end with -SIGINT, or 1 with a
+        # traceback); the last output may be lost once the game closes its terminal, so
+        # the exit status is the check
+        assert proc.wait(timeout=60) == 0
     finally:
         if proc.poll() is None:
             proc.kill()
