@@ -87,8 +87,12 @@ def test_play_lone_escape_keeps_the_next_key_and_ctrl_c_quits_cleanly(tmp_path):
     master, slave = pty.openpty()
     def controlling_terminal():  # as in a real terminal: Ctrl-C sends SIGINT to the game
         import fcntl
+        import signal
         import termios
 
+        # a test run started in the background (`cmd &` in a script) inherits SIGINT
+        # ignored; a terminal user's game does not
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
         os.setsid()
         fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
