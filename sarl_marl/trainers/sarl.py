@@ -67,10 +67,15 @@ def safe_agent_state(path: str) -> dict:
 
     if not Path(path).is_file():
         raise ValueError(f"safe_agent: no such checkpoint file: {path}")
-    ckpt = load_checkpoint(path)
+    return safe_of(load_checkpoint(path), path)
+
+
+def safe_of(ckpt: dict, where: str) -> dict:
+    """``{"policy", "config"}`` of the safe agent in a loaded checkpoint (its own network
+    config when it was itself a frozen zero-shot agent, else the run's)."""
     safe = ckpt.get("agents", {}).get("safe")
     if safe is None:
-        raise ValueError(f"{path} holds no safe agent (was it a sarl-* run?)")
+        raise ValueError(f"{where} holds no safe agent (was it a sarl-* run?)")
     return {"policy": safe["policy"], "config": safe.get("config", ckpt["config"])}
 
 
@@ -446,10 +451,7 @@ class Trainer:
         cfg_dict = dict(state["config"])
         cfg_dict.update(overrides or {})
         cfg = TrainConfig.from_dict(cfg_dict)
-        safe_state = None
-        if cfg.zero_shot:
-            safe = state["agents"]["safe"]
-            safe_state = {"policy": safe["policy"], "config": safe.get("config", state["config"])}
+        safe_state = safe_of(state, str(path)) if cfg.zero_shot else None
         trainer = cls(cfg, env_factory, safe_policy_state=safe_state)
         trainer.load_state_dict(state)
         return trainer
