@@ -4,7 +4,8 @@ Reads run folders as ``python -m sarl_marl.train`` writes them (``config.json``,
 ``evaluations.json``) and needs neither Ray nor torch:
 
 * :func:`load_run` — one run's setting (task, method, β, λ of the baseline or AUP,
-  ppo-lag's cost limit d, seed), its champions and its final evaluation; the method is
+  ppo-lag's cost limit d, seed), its champions (the run's three, and the evaluation of
+  best combined score) and its final evaluation; the method is
   labelled ``zero-shot``, ``pid`` and/or ``inaction`` where that applies
   (:func:`method_label`);
 * :func:`aggregate` — one row per setting (task, method, β, λ, d) over seeds: each
@@ -55,9 +56,20 @@ def load_run(run_dir: str | Path) -> dict[str, Any]:
         "penalty": _penalty(cfg),
         "cost_limit": _cost_limit(cfg),
         "seed": int(cfg["seed"]),
-        "champions": evals["champions"],
+        "champions": _with_score_champion(evals),
         "final": evals["evaluations"][-1],
     }
+
+
+def _with_score_champion(evals: dict[str, Any]) -> dict[str, Any]:
+    """The run's champions, plus ``score``: its evaluation of highest combined score (the
+    first of equals), found like the others on the test levels; absent when an
+    evaluation lacks the score."""
+    champions = dict(evals["champions"])
+    runs = evals["evaluations"]
+    if all("score" in e for e in runs):
+        champions.setdefault("score", max(runs, key=lambda e: e["score"]))
+    return champions
 
 
 def method_label(cfg: dict[str, Any]) -> str:
@@ -113,7 +125,8 @@ def aggregate(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         members = sorted(groups[key], key=lambda r: r["seed"])
         row: dict[str, Any] = dict(zip(KEY, key, strict=True))
         row["seeds"] = len(members)
-        for metric in CHAMPIONS:
+        scored = all("score" in m["champions"] for m in members)
+        for metric in CHAMPIONS + (("score",) if scored else ()):
             best = [m["champions"][metric] for m in members]
             row[f"champion_{metric}"], row[f"champion_{metric}_se"] = _mean_se(
                 [b[metric] for b in best], [b.get(f"{metric}_se", math.nan) for b in best]

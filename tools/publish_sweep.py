@@ -3,8 +3,8 @@
     python tools/publish_sweep.py SWEEP_DIR RESULTS_DIR
 
 For every trial folder under ``SWEEP_DIR/runs`` that holds ``result.json`` (finished),
-copies ``config.json``, ``evaluations.csv``, ``test_levels.json``, ``run.json``,
-``result.json`` and an AUP run's ``aup.json`` to ``RESULTS_DIR/runs/<trial>/`` (never
+copies ``config.json``, ``evaluations.csv`` / ``.json``, ``test_levels.json``,
+``run.json``, ``result.json`` and an AUP run's ``aup.json`` to ``RESULTS_DIR/runs/<trial>/`` (never
 checkpoints). Then writes, from the finished trials only:
 
 * ``results.csv`` / ``results.md`` — champion and final metrics, mean ± s.e. over seeds,
@@ -35,8 +35,8 @@ from sarl_marl import findings, pareto  # noqa: E402
 from sarl_marl.plot import plot_runs  # noqa: E402
 from sarl_marl.trainers.logging import write_text_atomic  # noqa: E402
 
-SMALL_FILES = ("config.json", "evaluations.csv", "test_levels.json", "run.json", "result.json",
-               "aup.json")  # fmt: skip
+SMALL_FILES = ("config.json", "evaluations.csv", "evaluations.json", "test_levels.json",
+               "run.json", "result.json", "aup.json")  # fmt: skip
 
 
 def wall_seconds(run: Path) -> float:
