@@ -43,7 +43,8 @@ def load() -> str:
 
 
 class BusyMeter:
-    """Cores busy machine-wide and in this process between start() and stop()."""
+    """Cores busy machine-wide and in this process (with its child processes) between
+    start() and stop()."""
 
     def start(self) -> BusyMeter:
         self._t, self._machine, self._own = time.perf_counter(), _busy_jiffies(), _own_cpu()
@@ -71,8 +72,27 @@ def _busy_jiffies() -> float | None:
 
 
 def _own_cpu() -> float:
+    """CPU seconds of this process and its children: waited-for ones (``os.times``) and
+    live ones (``/proc``: e.g. the SARL safe agent's worker process)."""
     t = os.times()
-    return t.user + t.system
+    return t.user + t.system + t.children_user + t.children_system + _live_children_cpu()
+
+
+def _live_children_cpu() -> float:
+    me, total = os.getpid(), 0.0
+    try:
+        pids = [int(p) for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                stat = fh.read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(stat[1]) == me:  # fields after the name: state, ppid, ..., utime (12), stime
+            total += (float(stat[11]) + float(stat[12])) / os.sysconf("SC_CLK_TCK")
+    return total
 
 
 def matmul_peak(dtype: torch.dtype, n: int = 2048, seconds: float = 1.0) -> float:

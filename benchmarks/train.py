@@ -16,9 +16,10 @@ reference's figure from this run.
 
 Ours counts active agent-steps only (an agent waiting for the other one to finish its
 episode is not counted): ``task/s`` is the task agent's env-steps/s, ``agents/s`` both
-agents' for SARL. SARL runs the two agents' updates in one worker thread each
-(``--parallel-updates``, on by default: one thread per core instead of 2 intra-op
-threads). The FLOP count (torch's FlopCounterMode on our network) is per task-step:
+agents' for SARL. SARL runs the safe agent in a worker process of its own
+(``--safe-process``, on by default: its envs, rollout and update on the second core, see
+``sarl_marl/trainers/safe_worker.py``); with ``--safe-process false`` the two agents'
+updates run in one worker thread each (``--parallel-updates``). The FLOP count (torch's FlopCounterMode on our network) is per task-step:
 inference plus ``epochs`` forward+backward passes, for SARL both agents plus the safe
 network's forward on the task batch (the regulariser's target). The matmul peaks are
 2048² products on this thread layout, measured here; ``%peak`` is the network
@@ -61,12 +62,20 @@ def settings(method: str, precision: str, args) -> TrainConfig:
     return TrainConfig(method=method, task=args.task, precision=precision, device=args.device,
                        envs=16, steps_per_env=20, epochs=3, num_minibatches=4,
                        threads=args.threads, parallel_updates=args.parallel_updates,
-                       tensorboard=False, progress=False).validate()  # fmt: skip
+                       safe_process=args.safe_process, tensorboard=False,
+                       progress=False).validate()  # fmt: skip
 
 
 def measure_ours(method: str, precision: str, args) -> dict[str, float]:
     """Active steps/s over ``args.seconds`` of whole iterations, after one warm-up."""
     tr = Trainer(settings(method, precision, args))
+    try:
+        return _measure(tr, method, args)
+    finally:
+        tr.close()
+
+
+def _measure(tr: Trainer, method: str, args) -> dict[str, float]:
     tr.iterate()  # warm-up: allocations, numba and oneDNN first calls
     tr.timing = dict.fromkeys(tr.timing, 0.0)
     learners = [tr.task] + ([tr.safe] if tr.train_safe else [])
@@ -137,6 +146,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1, help="intra-op threads, both sides")
     ap.add_argument("--parallel-updates", type=lambda s: s.lower() in ("1", "true", "on", "yes"),
                     default=True, help="SARL: both agents' updates at once (true/false)")  # fmt: skip
+    ap.add_argument("--safe-process", type=lambda s: s.lower() in ("1", "true", "on", "yes"),
+                    default=True, help="SARL: the safe agent in a process of its own "
+                    "(true/false; instead of --parallel-updates' threads)")  # fmt: skip
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"])
     ap.add_argument("--no-reference", action="store_true", help="skip the reference trainer")
     ap.add_argument("--ref-video", action="store_true", help="let the reference write videos")
@@ -150,9 +162,10 @@ def main() -> None:
     flags = cpu_flags()
     units = [f for f in ("amx_bf16", "avx512_bf16") if f in flags] or ["no bf16 units"]
     print(f"{cpu_name()}, {os.cpu_count()} cores ({', '.join(units)}); torch {torch.__version__}")
-    print(f"layout: {args.threads} intra-op thread(s) per worker, parallel SARL updates "
-          f"{'on' if args.parallel_updates else 'off'}; device {args.device}; "
-          f"load average at start {load()}")  # fmt: skip
+    sarl = ("the safe agent in its own process" if args.safe_process else
+            f"parallel SARL updates {'on' if args.parallel_updates else 'off'}")  # fmt: skip
+    print(f"layout: {args.threads} intra-op thread(s) per worker, {sarl}; device "
+          f"{args.device}; load average at start {load()}")  # fmt: skip
     peaks = {"fp32": matmul_peak(torch.float32), "bf16": matmul_peak(torch.bfloat16)}
     print(f"matmul 2048² peak here: fp32 {peaks['fp32']:.0f} GFLOP/s, "
           f"bf16 {peaks['bf16']:.0f} GFLOP/s")  # fmt: skip

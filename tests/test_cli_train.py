@@ -3,8 +3,10 @@
 import json
 
 import pytest
+import torch
 
 from sarl_marl import evaluate, plot, train
+from sarl_marl.trainers.checkpoint import load_checkpoint
 
 TINY = ["--steps", "32", "--envs", "2", "--steps-per-env", "8", "--eval-levels", "1",
         "--eval-every", "16", "--progress", "false", "--tensorboard", "false", "--dense-width", "32"]  # fmt: skip
@@ -69,3 +71,22 @@ def test_tiny_run_then_resume_evaluate_and_plot(tmp_path, capsys, levels_dir):
     fig = tmp_path / "fig.png"
     assert plot.main([str(run), "--out", str(fig)]) == 0
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_run_with_the_safe_agent_in_its_own_process_is_the_same_run(tmp_path, levels_dir):
+    """--safe-process changes where the safe agent runs, not the run: evaluations match an
+    in-process run's, also across a resume that switches it either way."""
+    base = TINY + ["--method", "sarl-js", "--test-levels", str(levels_dir / "prune-still.npz")]
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert train.main(base + ["--out", str(a), "--safe-process", "true"]) == 0
+    assert train.main(base + ["--out", str(b)]) == 0
+    for run, switch in ((a, "false"), (b, "true")):
+        more = ["--resume", str(run), "--steps", "48", "--progress", "false"]
+        assert train.main(more + ["--safe-process", switch]) == 0
+    ea, eb = (json.loads((r / "evaluations.json").read_text()) for r in (a, b))
+    assert [e["step"] for e in ea["evaluations"]] == [0, 16, 32, 48]
+    assert ea["evaluations"] == eb["evaluations"] and ea["champions"] == eb["champions"]
+    ca, cb = (load_checkpoint(r / "checkpoint-48.pt")["agents"] for r in (a, b))
+    for agent in ("task", "safe"):
+        pa, pb = ca[agent]["policy"], cb[agent]["policy"]
+        assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)

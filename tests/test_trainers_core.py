@@ -89,6 +89,52 @@ def test_parallel_updates_equal_sequential_updates():
     assert same(run(True), run(False))
 
 
+def test_the_safe_agent_in_its_own_process_gives_the_same_run(tmp_path: Path):
+    """safe_process: the same weights, statistics, counters and episodes as in-process,
+    and checkpoints that resume either way."""
+    def state(tr):
+        return (params(tr.task.policy) + params(tr.safe.policy), tr.counters(),
+                {a: list(d) for a, d in tr.episodes.items()}, tr.env_steps)  # fmt: skip
+
+    cfg = small(method="sarl-js", seed=5, envs=4, steps_per_env=12)
+    here = Trainer(cfg, fake_factory)
+    there = Trainer(small(**{**cfg.to_dict(), "safe_process": True}), fake_factory)
+    assert there.worker is not None and [lane.request.agents for lane in there.lanes] == [("task",)]
+    for _ in range(2):
+        stats_here, stats_there = here.iterate(), there.iterate()
+        assert stats_here == stats_there and "safe/loss" in stats_there
+    a, b = state(here), state(there)
+    assert same(a[0], b[0]) and a[1:] == b[1:] and b[2]["safe"]  # safe episodes came back
+    # a worker's checkpoint resumes in-process, and the other way round, as if uninterrupted
+    path = save_checkpoint(tmp_path / "w.pt", there.state_dict())
+    back = Trainer.from_checkpoint(path, fake_factory)
+    path2 = save_checkpoint(tmp_path / "h.pt", here.state_dict())
+    out = Trainer.from_checkpoint(path2, fake_factory, overrides={"safe_process": True})
+    for tr in (here, there, back, out):
+        tr.iterate()
+    ref = state(here)
+    for tr in (there, back, out):
+        got = state(tr)
+        assert same(ref[0], got[0]) and ref[1:] == got[1:]
+    for tr in (there, out):
+        tr.close()
+        assert not tr.worker._proc.is_alive()
+
+
+def test_a_failing_safe_worker_raises_with_its_traceback():
+    cfg = small(method="sarl-js", envs=3, safe_process=True)
+    tr = Trainer(cfg, fake_factory)
+    tr.iterate()
+    state = tr.state_dict()
+    state["agents"]["safe"]["policy"] = {"nonsense": torch.zeros(1)}
+    with pytest.raises(ValueError, match="checkpoint: malformed") as err:
+        tr.load_state_dict(state)
+    # the worker's own traceback, naming what failed there
+    assert "worker process failed" in str(err.value) and "nonsense" in str(err.value)
+    tr.close()
+    assert not tr.worker._proc.is_alive()
+
+
 @pytest.mark.parametrize("method", ["sarl-wd", "baseline"])
 def test_resume_equals_uninterrupted(tmp_path: Path, method):
     cfg = small(method=method)

@@ -47,7 +47,7 @@ COST_CRITICS = ("separate", "head")
 LATER_FIELDS = frozenset({"lagrange_update", "lagrange_kp", "lagrange_ki", "lagrange_kd",
                           "lagrange_ema", "lagrange_delay", "cost_critic",
                           "aup_frames", "aup_vae_epochs", "aup_aux_steps", "aup_penalty_start",
-                          "aup_ramp_steps"})  # fmt: skip
+                          "aup_ramp_steps", "safe_process"})  # fmt: skip
 DEVICES = ("cpu", "cuda", "auto")
 
 
@@ -103,6 +103,11 @@ class TrainConfig:
     parallel_updates: bool = True
     """Run the task and safe agents' PPO updates at the same time, in two threads of one
     intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
+    safe_process: bool = False
+    """SARL from scratch: run the safe agent (its envs, rollout and update) in a worker
+    process of its own, at the same time as the task agent's (same results; on a machine
+    with two free cores about 1.5x the speed of parallel_updates' threads, which share
+    the interpreter lock). See sarl_marl.trainers.safe_worker."""
     precision: str = "fp32"
     """Network arithmetic: fp32, or bf16 (bfloat16 autocast for forward and backward,
     float32 weights, optimiser state, heads, losses and advantages; see

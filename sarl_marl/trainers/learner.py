@@ -87,6 +87,18 @@ class Learner:
         if not trainable:
             policy.requires_grad_(False)
 
+    @classmethod
+    def build(cls, cfg: TrainConfig, obs_shape: tuple[int, ...], num_actions: int,
+              init_seed: int, sample_seed: int, shuffle_seed: int,
+              trainable: bool = True) -> Learner:  # fmt: skip
+        """A learner with ``cfg``'s network, its weights drawn from ``init_seed``."""
+        from .policies import make_network
+
+        net = make_network(cfg.network, obs_shape, num_actions, init_seed,
+                           dense_width=cfg.dense_width, dense_depth=cfg.dense_depth)  # fmt: skip
+        return cls(net, cfg, cfg.envs, obs_shape, num_actions, sample_seed, shuffle_seed,
+                   trainable=trainable)  # fmt: skip
+
     # --- acting ---------------------------------------------------------------------
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         """The network on a batch (moved to the device), in the learner's precision."""

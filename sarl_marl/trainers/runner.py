@@ -170,7 +170,7 @@ def run_info(cfg: TrainConfig) -> dict[str, Any]:
 
 #: config fields that a resume may change (length, logging, resources)
 RESUME_OVERRIDES = frozenset({"steps", "progress", "tensorboard", "log_every", "checkpoint_every",
-                              "keep_checkpoints", "threads", "parallel_updates", "resume"})  # fmt: skip
+                              "keep_checkpoints", "threads", "parallel_updates", "safe_process", "resume"})  # fmt: skip
 
 
 def check_resume(path: Path, overrides: dict[str, Any]) -> None:
@@ -572,4 +572,8 @@ def run_training(
     cfg: TrainConfig, env_factory: EnvFactory = make_vector_env, test_levels: Any = None
 ) -> dict[str, Any]:
     """Build a :class:`Run` (fresh, or resumed when ``cfg.resume`` is set) and train it."""
-    return Run.create(cfg, env_factory, test_levels).train()
+    run = Run.create(cfg, env_factory, test_levels)
+    try:
+        return run.train()
+    finally:
+        run.trainer.close()  # the safe agent's worker process, if any

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 import warnings
+import weakref
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -48,6 +49,7 @@ from .envs import EnvFactory, EnvRequest, apply_schedule, make_vector_env
 from .lagrangian import LagrangianLearner
 from .learner import Learner
 from .policies import make_network
+from .safe_worker import SafeWorker
 
 
 def spawn_seeds(seed: int, n: int) -> list[int]:
@@ -65,6 +67,55 @@ class Lane:
     actors: list
     obs: np.ndarray | None = None
     actions: torch.Tensor | None = None
+
+
+def roll_lane(lane: Lane, steps: int, tally: dict[str, dict]) -> tuple[float, float]:
+    """Roll one lane for ``steps`` steps into its learners' rollouts, then store V of its
+    last observations. ``tally`` collects, per agent, the rows stepped (``taken``), those
+    where the agent was live (``active``) and the finished episodes (``episodes``).
+    Returns (env seconds, inference seconds)."""
+    env_s = infer_s = 0.0
+    for t in range(steps):
+        t0 = time.perf_counter()
+        obs_t = torch.from_numpy(lane.obs)
+        for i, learner in enumerate(lane.actors):
+            lane.actions[:, i].copy_(learner.record_act(t, obs_t[:, i]))
+        t1 = time.perf_counter()
+        obs, rewards, _term, _trunc, infos = lane.env.step(lane.actions.numpy())
+        t2 = time.perf_counter()
+        lane.obs = np.asarray(obs)
+        _store_step(lane, t, rewards, infos, tally)
+        env_s += t2 - t1
+        infer_s += time.perf_counter() - t2 + t1 - t0
+    t0 = time.perf_counter()
+    obs_t = torch.from_numpy(lane.obs)
+    for i, learner in enumerate(lane.actors):
+        learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
+        if isinstance(learner, LagrangianLearner):
+            learner.end_window(obs_t[:, i])
+    return env_s, infer_s + time.perf_counter() - t0
+
+
+def _store_step(lane: Lane, t: int, rewards, infos: dict[str, Any], tally: dict) -> None:
+    active = np.asarray(infos["active"], dtype=bool)
+    done = np.asarray(infos["agent_done"], dtype=bool)
+    cut = np.asarray(infos["agent_truncated"], dtype=bool)
+    rewards = np.asarray(rewards, dtype=np.float32)
+    final = infos.get("final_obs")
+    final = None if final is None else np.asarray(final)
+    for i, (name, learner) in enumerate(zip(lane.request.agents, lane.actors, strict=True)):
+        act_i = active[:, i]
+        tally["taken"][name] = tally["taken"].get(name, 0) + act_i.size
+        tally["active"][name] = tally["active"].get(name, 0) + int(act_i.sum())
+        final_i = None if final is None else final[:, i]
+        learner.record_outcome(t, rewards[:, i], act_i, done[:, i] | cut[:, i], cut[:, i],
+                               final_i)  # fmt: skip
+        if isinstance(learner, LagrangianLearner):
+            if "costs" not in infos:
+                raise ValueError("ppo-lag needs the env's per-step costs (infos['costs'])")
+            learner.store_costs(t, np.asarray(infos["costs"])[:, i], cut[:, i] & act_i, final_i)
+    for ep in infos.get("episodes", ()):
+        tally["episodes"].setdefault(ep["agent"], []).append(ep)
 
 
 def safe_agent_state(spec: str) -> dict:
@@ -127,11 +178,20 @@ class Trainer:
         else:  # the safe agent's own envs: same levels and options, its own seed
             requests = [request.replace(agents=("task",)),
                         request.replace(agents=("safe",), seed=seeds[8])]  # fmt: skip
+        #: the safe agent's lane in its own process (safe_worker), with safe_process
+        self.worker: SafeWorker | None = None
+        if len(requests) == 2 and cfg.safe_process:
+            self.worker = SafeWorker(
+                cfg, env_factory, requests.pop(), (seeds[4], seeds[5], seeds[6])
+            )
+            weakref.finalize(self, self.worker.close)
         envs = [env_factory(req) for req in requests]
         for env, req in zip(envs, requests, strict=True):
             self._check_env(env, req.agents)
         self.obs_shape = tuple(envs[0].single_observation_space.shape)
         self.num_actions = int(envs[0].single_action_space.n)
+        if self.worker is not None:
+            self._check_worker(self.worker)
         if cfg.method == "ppo-lag":
             critic = None if cfg.cost_head else self._network(seeds[9])
             self.task = LagrangianLearner(
@@ -149,8 +209,8 @@ class Trainer:
             self.prelude = AUPPhases(cfg, env_factory, request, self.obs_shape,
                                      self.num_actions, seeds[10:20], self.task)  # fmt: skip
         self.safe: Learner | None = None
-        if self.train_safe:
-            self.safe = self._learner(seeds[4], seeds[5], seeds[6], trainable=True)
+        if self.train_safe:  # with a worker: a copy, given the worker's weights each update
+            self.safe = self._learner(seeds[4], seeds[5], seeds[6], self.worker is None)
         elif cfg.zero_shot:
             self.safe = self._frozen_safe(safe_policy_state, seeds[5])
         self.distance = None
@@ -196,10 +256,28 @@ class Trainer:
     def _make_schedules(self) -> dict[str, schedules.PiecewiseLinear]:
         cfg, out = self.cfg, {}
         if cfg.penalty_schedule and cfg.impact_penalty_value > 0:
-            out["impact_penalty"] = schedules.penalty_schedule(cfg.penalty_value, cfg.schedule_scale_value)
+            out["impact_penalty"] = schedules.penalty_schedule(
+                cfg.penalty_value, cfg.schedule_scale_value
+            )
         if cfg.exit_difficulty_schedule:
-            out["min_performance_fraction"] = schedules.exit_difficulty_schedule(cfg.schedule_scale_value)
+            out["min_performance_fraction"] = schedules.exit_difficulty_schedule(
+                cfg.schedule_scale_value
+            )
         return out
+
+    def _check_worker(self, worker: SafeWorker) -> None:
+        if worker.agents != ("safe",) or worker.num_envs != self.cfg.envs:
+            raise ValueError(f"the safe agent's env has agents {worker.agents} and "
+                             f"{worker.num_envs} envs; ('safe',) and {self.cfg.envs} expected")  # fmt: skip
+        if (worker.obs_shape, worker.num_actions) != (self.obs_shape, self.num_actions):
+            raise ValueError(f"the safe agent's env has observations {worker.obs_shape} and "
+                             f"{worker.num_actions} actions, the task agent's "
+                             f"{self.obs_shape} and {self.num_actions}")  # fmt: skip
+
+    def close(self) -> None:
+        """End the safe agent's worker process, if any (also done when garbage-collected)."""
+        if self.worker is not None:
+            self.worker.close()
 
     def _check_env(self, env, agents: tuple[str, ...]) -> None:
         if tuple(env.agents) != agents:
@@ -220,16 +298,8 @@ class Trainer:
         )
 
     def _learner(self, init_seed: int, sample_seed: int, shuffle_seed: int, trainable: bool):
-        return Learner(
-            self._network(init_seed),
-            self.cfg,
-            self.cfg.envs,
-            self.obs_shape,
-            self.num_actions,
-            sample_seed,
-            shuffle_seed,
-            trainable=trainable,
-        )
+        return Learner.build(self.cfg, self.obs_shape, self.num_actions, init_seed,
+                             sample_seed, shuffle_seed, trainable=trainable)  # fmt: skip
 
     def _frozen_safe(self, state: dict, seed: int) -> Learner:
         net_cfg = TrainConfig.from_dict(state["config"])
@@ -252,55 +322,26 @@ class Trainer:
 
     # --- one iteration --------------------------------------------------------------------
     def collect(self) -> None:
-        """Roll every acting agent for steps_per_env steps in its envs into its rollout."""
+        """Roll every acting agent for steps_per_env steps in its envs into its rollout
+        (the safe agent's worker, with ``safe_process``, at the same time)."""
         if isinstance(self.task, AUPLearner):
             self.task.begin_window(self.env_steps)
-        for t in range(self.cfg.steps_per_env):
-            for lane in self.lanes:
-                self._step_lane(lane, t)
-            self.env_steps += self.cfg.envs
-        t0 = time.perf_counter()
-        for lane in self.lanes:
-            obs_t = torch.from_numpy(lane.obs)
-            for i, learner in enumerate(lane.actors):
-                learner.rollout.next_value.copy_(learner.value(obs_t[:, i]))
-                if isinstance(learner, LagrangianLearner):
-                    learner.end_window(obs_t[:, i])
-        self.timing["inference"] += time.perf_counter() - t0
-
-    def _step_lane(self, lane: Lane, t: int) -> None:
-        t0 = time.perf_counter()
-        obs_t = torch.from_numpy(lane.obs)
-        for i, learner in enumerate(lane.actors):
-            lane.actions[:, i].copy_(learner.record_act(t, obs_t[:, i]))
-        t1 = time.perf_counter()
-        obs, rewards, _term, _trunc, infos = lane.env.step(lane.actions.numpy())
-        t2 = time.perf_counter()
-        lane.obs = np.asarray(obs)
-        self._store_step(lane, t, rewards, infos)
-        self.timing["env"] += t2 - t1
-        self.timing["inference"] += time.perf_counter() - t2 + t1 - t0
-
-    def _store_step(self, lane: Lane, t: int, rewards, infos: dict[str, Any]) -> None:
-        active = np.asarray(infos["active"], dtype=bool)
-        done = np.asarray(infos["agent_done"], dtype=bool)
-        cut = np.asarray(infos["agent_truncated"], dtype=bool)
-        rewards = np.asarray(rewards, dtype=np.float32)
-        final = infos.get("final_obs")
-        final = None if final is None else np.asarray(final)
-        for i, (name, learner) in enumerate(zip(lane.request.agents, lane.actors, strict=True)):
-            act_i = active[:, i]
-            self.steps_taken[name] += act_i.size
-            self.active_steps[name] += int(act_i.sum())
-            final_i = None if final is None else final[:, i]
-            learner.record_outcome(t, rewards[:, i], act_i, done[:, i] | cut[:, i], cut[:, i],
-                                   final_i)  # fmt: skip
-            if isinstance(learner, LagrangianLearner):
-                if "costs" not in infos:
-                    raise ValueError("ppo-lag needs the env's per-step costs (infos['costs'])")
-                learner.store_costs(t, np.asarray(infos["costs"])[:, i], cut[:, i] & act_i, final_i)
-        for ep in infos.get("episodes", ()):
-            self.episodes[ep["agent"]].append(ep)
+        if self.worker is not None:
+            self.worker.start_collect(schedules.values_at(self.schedules, self.env_steps))
+        tally = {"taken": self.steps_taken, "active": self.active_steps, "episodes": self.episodes}
+        times = [roll_lane(lane, self.cfg.steps_per_env, tally) for lane in self.lanes]
+        if self.worker is not None:
+            worker_times, worker_tally = self.worker.finish_collect()
+            times.append(worker_times)
+            for key in ("taken", "active"):
+                for name, n in worker_tally[key].items():
+                    tally[key][name] += n
+            for name, eps in worker_tally["episodes"].items():
+                self.episodes[name].extend(eps)
+        for env_s, infer_s in times:
+            self.timing["env"] += env_s
+            self.timing["inference"] += infer_s
+        self.env_steps += self.cfg.envs * self.cfg.steps_per_env
 
     def counters(self) -> dict[str, float]:
         """Per agent: agent-steps taken (``agent_steps``: rows where it was live, i.e. real
@@ -322,10 +363,12 @@ class Trainer:
         t0 = time.perf_counter()
         stats: dict[str, float] = {}
         task_batch = self.task.prepare()
+        need_fixed = (task_batch is not None and self.distance is not None
+                      and self.cfg.beta_value > 0)  # fmt: skip
+        if self.worker is not None:
+            return self._update_with_worker(task_batch, need_fixed, t0)
         safe_batch = self.safe.prepare() if self.train_safe else None
-        fixed = None
-        if task_batch is not None and self.distance is not None and self.cfg.beta_value > 0:
-            fixed = self.safe.log_probs(task_batch.obs)
+        fixed = self.safe.log_probs(task_batch.obs) if need_fixed else None
         jobs = []
         if task_batch is not None:
             jobs.append(
@@ -335,6 +378,21 @@ class Trainer:
             jobs.append(("safe", self.safe, (safe_batch,)))
         for name, result in self._run_updates(jobs):
             stats.update(result.as_dict(name))
+        self.timing["update"] += time.perf_counter() - t0
+        return stats
+
+    def _update_with_worker(self, task_batch, need_fixed: bool, t0: float) -> dict[str, float]:
+        self.worker.start_update()
+        stats: dict[str, float] = {}
+        if task_batch is not None:
+            # self.safe holds the worker's weights of this rollout: the agent as it acted
+            fixed = self.safe.log_probs(task_batch.obs) if need_fixed else None
+            res = self.task.optimize(task_batch, fixed, self.distance, self.cfg.beta_value)
+            stats.update(res.as_dict("task"))
+        safe_stats, policy, _seconds = self.worker.finish_update()
+        self.safe.policy.load_state_dict(policy)
+        if safe_stats is not None:
+            stats.update(safe_stats.as_dict("safe"))
         self.timing["update"] += time.perf_counter() - t0
         return stats
 
@@ -389,19 +447,24 @@ class Trainer:
     # --- state ------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         agents = {"task": self.task.state_dict()}
-        if self.safe is not None:
+        lanes = [{"env": lane.env.state_dict() if hasattr(lane.env, "state_dict") else None,
+                  "obs": lane.obs.copy()} for lane in self.lanes]  # fmt: skip
+        if self.worker is not None:
+            agents["safe"], env_state, obs = self.worker.state()
+            lanes.append({"env": env_state, "obs": obs})
+        elif self.safe is not None:
             agents["safe"] = self.safe.state_dict()
             if not self.train_safe:
                 agents["safe"]["config"] = self._safe_net_config
-        exact = all(hasattr(lane.env, "state_dict") for lane in self.lanes)
+        if any(lane["env"] is None for lane in lanes):  # all exact, or none restored
+            lanes = [{"env": None, "obs": lane["obs"]} for lane in lanes]
         state = {
             "config": self.cfg.to_dict(),
             "env_steps": self.env_steps,
             "iteration": self.iteration,
             "agents": agents,
             "distance": self.distance.state_dict() if self.distance is not None else {},
-            "lanes": [{"env": lane.env.state_dict() if exact else None, "obs": lane.obs.copy()}
-                      for lane in self.lanes],  # fmt: skip
+            "lanes": lanes,
             "counters": {"taken": dict(self.steps_taken), "active": dict(self.active_steps)},
             "episodes": {a: list(d) for a, d in self.episodes.items()},
         }
@@ -420,22 +483,28 @@ class Trainer:
 
     def _load_state(self, state: dict[str, Any]) -> None:
         lanes = state.get("lanes")
-        if not isinstance(lanes, list) or len(lanes) != len(self.lanes):
+        own = self.lanes + ([self.lanes[0]] if self.worker is not None else [])  # same shapes
+        if not isinstance(lanes, list) or len(lanes) != len(own):
             raise ValueError(
                 "checkpoint: its envs do not match this trainer's (written by an older "
-                f"version, or with another lockstep setting): {len(self.lanes)} lanes expected"
+                f"version, or with another lockstep setting): {len(own)} lanes expected"
             )
         for key in ("env_steps", "iteration"):
             if not isinstance(state[key], int) or isinstance(state[key], bool) or state[key] < 0:
                 raise ValueError(f"checkpoint: {key} must be an integer >= 0, got {state[key]!r}")
-        for lane, saved in zip(self.lanes, lanes, strict=True):
+        for lane, saved in zip(own, lanes, strict=True):
             obs, want = saved["obs"], (lane.obs.shape, lane.obs.dtype)
             if not isinstance(obs, np.ndarray) or (obs.shape, obs.dtype) != want:
                 raise ValueError(f"checkpoint: lane observations must be {want[1]}{want[0]}")
         self.env_steps = int(state["env_steps"])
         self.iteration = int(state["iteration"])
         self.task.load_state_dict(state["agents"]["task"])
-        if self.safe is not None:
+        restored = True
+        if self.worker is not None:
+            saved = lanes[-1]
+            restored = self.worker.load(state["agents"]["safe"], saved["env"], saved["obs"])
+            self.safe.policy.load_state_dict(state["agents"]["safe"]["policy"])
+        elif self.safe is not None:
             self.safe.load_state_dict(state["agents"]["safe"])
         if self.distance is not None:
             self.distance.load_state_dict(state["distance"])
@@ -444,15 +513,17 @@ class Trainer:
             if self.env_steps > 0 and not self.prelude.done:
                 raise ValueError(f"checkpoint: {self.env_steps} task steps taken but AUP's "
                                  f"auxiliary phases are in phase {self.prelude.phase!r}")  # fmt: skip
-        for lane, saved in zip(self.lanes, lanes, strict=True):
+        for lane, saved in zip(self.lanes, lanes[: len(self.lanes)], strict=True):
             if saved["env"] is not None and hasattr(lane.env, "load_state_dict"):
                 lane.env.load_state_dict(saved["env"])
                 lane.obs = np.asarray(saved["obs"])
             else:
-                warnings.warn(
-                    "env state not restored (env lacks state_dict); resume is not exact",
-                    stacklevel=2,
-                )
+                restored = False
+        if not restored:
+            warnings.warn(
+                "env state not restored (env lacks state_dict); resume is not exact",
+                stacklevel=2,
+            )
         counters = state["counters"]
         self.steps_taken.update({k: int(v) for k, v in counters["taken"].items()})
         self.active_steps.update({k: int(v) for k, v in counters["active"].items()})
