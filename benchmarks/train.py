@@ -19,7 +19,9 @@ episode is not counted): ``task/s`` is the task agent's env-steps/s, ``agents/s`
 agents' for SARL. SARL runs the safe agent in a worker process of its own
 (``--safe-process``, on by default: its envs, rollout and update on the second core, see
 ``sarl_marl/trainers/safe_worker.py``); with ``--safe-process false`` the two agents'
-updates run in one worker thread each (``--parallel-updates``). The FLOP count (torch's FlopCounterMode on our network) is per task-step:
+updates run in one worker thread each (``--parallel-updates``). With the worker, the
+``env%`` and ``infer%`` shares add both processes' rollout times (which overlap), and
+``update%`` includes the wait for the worker's update. The FLOP count (torch's FlopCounterMode on our network) is per task-step:
 inference plus ``epochs`` forward+backward passes, for SARL both agents plus the safe
 network's forward on the task batch (the regulariser's target). The matmul peaks are
 2048² products on this thread layout, measured here; ``%peak`` is the network
@@ -78,16 +80,14 @@ def measure_ours(method: str, precision: str, args) -> dict[str, float]:
 def _measure(tr: Trainer, method: str, args) -> dict[str, float]:
     tr.iterate()  # warm-up: allocations, numba and oneDNN first calls
     tr.timing = dict.fromkeys(tr.timing, 0.0)
-    learners = [tr.task] + ([tr.safe] if tr.train_safe else [])
-    active = [0] * len(learners)
+    before = dict(tr.active_steps)  # per agent: steps where it was live
     meter, t0 = BusyMeter().start(), time.perf_counter()
     while True:
         tr.iterate()
-        for i, learner in enumerate(learners):
-            active[i] += int(learner.rollout.active.sum())
         if time.perf_counter() - t0 >= args.seconds:
             break
     wall = time.perf_counter() - t0
+    active = [tr.active_steps[a] - before[a] for a in tr.active_steps]  # task first
     busy = meter.stop()
     flops = network_flops(method, tr.obs_shape, tr.num_actions, tr.cfg.epochs)
     return {"task_per_s": active[0] / wall, "agents_per_s": sum(active) / wall, "wall": wall,

@@ -204,3 +204,22 @@ def test_config_rejects_unknown_and_bad_values(tmp_path: Path):
     assert (cfg.method, cfg.beta_value, cfg.distance) == ("sarl-tv", 0.02, "tv")
     docs = field_docs()
     assert set(docs) == set(TrainConfig.__dataclass_fields__)
+
+
+def test_an_unguarded_script_gets_a_clear_error_from_the_safe_worker(tmp_path: Path):
+    """spawn re-imports the main script: without the __main__ guard the worker cannot
+    start, and the error says why and what to do."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from sarl_marl.trainers.config import TrainConfig\n"
+        "from sarl_marl.trainers.sarl import Trainer\n"
+        "Trainer(TrainConfig(method='sarl-js', envs=2, steps_per_env=4, safe_process=True,\n"
+        "                    tensorboard=False, progress=False))\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    assert done.returncode != 0
+    assert "worker process died" in done.stderr and "__name__" in done.stderr

@@ -115,8 +115,12 @@ class SafeWorker:
         try:
             kind, value = self._conn.recv()
         except (EOFError, OSError) as exc:
-            code = self._proc.exitcode
-            raise RuntimeError(f"the safe agent's worker process died (exit code {code})") from exc
+            self._proc.join(timeout=5)
+            hint = ("; it is spawned, so it re-imports the main script: a script that starts "
+                    "training needs its code under `if __name__ == \"__main__\":` (see its "
+                    "error above), or set safe_process=False") if want == "ready" else ""  # fmt: skip
+            raise RuntimeError(f"the safe agent's worker process died (exit code "
+                               f"{self._proc.exitcode}){hint}") from exc  # fmt: skip
         if kind == "error":
             raise RuntimeError(f"the safe agent's worker process failed:\n{value}")
         if kind != want:
