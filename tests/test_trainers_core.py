@@ -209,6 +209,7 @@ def test_config_rejects_unknown_and_bad_values(tmp_path: Path):
 def test_an_unguarded_script_gets_a_clear_error_from_the_safe_worker(tmp_path: Path):
     """spawn re-imports the main script: without the __main__ guard the worker cannot
     start, and the error says why and what to do."""
+    import os
     import subprocess
     import sys
 
@@ -219,7 +220,9 @@ def test_an_unguarded_script_gets_a_clear_error_from_the_safe_worker(tmp_path: P
         "Trainer(TrainConfig(method='sarl-js', envs=2, steps_per_env=4, safe_process=True,\n"
         "                    tensorboard=False, progress=False))\n"
     )
+    root = str(Path(__file__).resolve().parents[1])  # this checkout, installed or not
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+                          timeout=300, env=env)  # fmt: skip
     assert done.returncode != 0
     assert "worker process died" in done.stderr and "__name__" in done.stderr
