@@ -47,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 import torch  # noqa: E402
 from machine import BusyMeter, cpu_flags, cpu_name, load, matmul_peak  # noqa: E402
 
+from sarl_marl.train import bool_arg  # noqa: E402
 from sarl_marl.trainers.config import TrainConfig  # noqa: E402
 from sarl_marl.trainers.policies import make_network  # noqa: E402
 from sarl_marl.trainers.sarl import Trainer  # noqa: E402
@@ -144,9 +145,9 @@ def main() -> None:
     ap.add_argument("--ref-seconds", type=float, default=240.0, help="each reference run")
     ap.add_argument("--rounds", type=int, default=2, help="ours-then-reference rounds")
     ap.add_argument("--threads", type=int, default=1, help="intra-op threads, both sides")
-    ap.add_argument("--parallel-updates", type=lambda s: s.lower() in ("1", "true", "on", "yes"),
+    ap.add_argument("--parallel-updates", type=bool_arg,
                     default=True, help="SARL: both agents' updates at once (true/false)")  # fmt: skip
-    ap.add_argument("--safe-process", type=lambda s: s.lower() in ("1", "true", "on", "yes"),
+    ap.add_argument("--safe-process", type=bool_arg,
                     default=True, help="SARL: the safe agent in a process of its own "
                     "(true/false; instead of --parallel-updates' threads)")  # fmt: skip
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"])

@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 from machine import BusyMeter, cpu_name, load  # noqa: E402
 
+from sarl_marl.train import bool_arg  # noqa: E402
 from sarl_marl.trainers import runner  # noqa: E402
 from sarl_marl.trainers.config import TrainConfig  # noqa: E402
 
@@ -42,7 +43,7 @@ def main() -> None:
     ap.add_argument("--precision", default="bf16", choices=["fp32", "bf16"])
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"])
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--safe-process", type=lambda s: s.lower() in ("1", "true", "on", "yes"),
+    ap.add_argument("--safe-process", type=bool_arg,
                     default=True, help="SARL: the safe agent in a process of its own")  # fmt: skip
     ap.add_argument("--eval-every", type=int, default=100_000)
     ap.add_argument("--eval-levels", type=int, default=None, help="default: all 100")

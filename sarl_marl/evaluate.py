@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from sarl_marl._atomic import atomic_write
-from sarl_marl.train import _bool
+from sarl_marl.train import bool_arg
 from sarl_marl.trainers.champions import evaluate
 from sarl_marl.trainers.checkpoint import load_checkpoint
 from sarl_marl.trainers.config import TrainConfig
@@ -155,7 +155,7 @@ def main(argv=None) -> int:
     parser.add_argument("--episode", type=int, default=0, help="level index recorded by --gif")
     parser.add_argument("--gif-steps", type=int, default=1000, help="at most this many GIF steps")
     parser.add_argument("--json", default=None, help="also write the per-level metrics as JSON")
-    parser.add_argument("--progress", type=_bool, default=True, metavar="{true,false}",
+    parser.add_argument("--progress", type=bool_arg, default=True, metavar="{true,false}",
                         help="show a progress bar of the levels played (default: true)")  # fmt: skip
     args = parser.parse_args(argv)
     try:

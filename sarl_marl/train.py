@@ -32,7 +32,8 @@ CHOICES = {"method": METHODS, "precision": PRECISIONS, "device": DEVICES,
            "lagrange_update": LAGRANGE_UPDATES, "cost_critic": COST_CRITICS}  # fmt: skip
 
 
-def _bool(text: str) -> bool:
+def bool_arg(text: str) -> bool:
+    """An argparse type for true/false options: 1/true/yes/on or 0/false/no/off, else an error."""
     low = text.lower()
     if low in ("1", "true", "yes", "on"):
         return True
@@ -78,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     for f in dataclasses.fields(TrainConfig):
         kind = field_type(f.name)
         optional = "None" in str(f.type)
-        parse = {bool: _bool, int: _int}.get(kind, kind)
+        parse = {bool: bool_arg, int: _int}.get(kind, kind)
         text = docs.get(f.name, "").replace("``", "")
         kwargs = dict(type=_optional(parse) if optional else parse, default=argparse.SUPPRESS,
                       help=f"{text} (default: {f.default})")  # fmt: skip
