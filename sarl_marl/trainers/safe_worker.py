@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
-import time
 import traceback
 from typing import Any
 
@@ -77,10 +76,9 @@ def _serve(conn, cfg_dict: dict, env_factory, request, seeds: tuple[int, int, in
                 times = roll_lane(lane, cfg.steps_per_env, tally)
                 conn.send(("ok", (times, tally)))
             elif cmd == "update":
-                t0 = time.perf_counter()
                 batch = learner.prepare()
                 stats = learner.optimize(batch) if batch is not None else None
-                conn.send(("ok", (stats, learner.policy.state_dict(), time.perf_counter() - t0)))
+                conn.send(("ok", (stats, learner.policy.state_dict())))
             elif cmd == "state":
                 exact = hasattr(env, "state_dict")
                 conn.send(("ok", (learner.state_dict(), env.state_dict() if exact else None,
@@ -137,7 +135,7 @@ class SafeWorker:
         self._conn.send(("update", None))
 
     def finish_update(self):
-        """(UpdateStats or None, policy state_dict, the worker's update seconds)."""
+        """(UpdateStats, or None without active transitions; the policy's state_dict)."""
         return self._reply()
 
     def state(self) -> tuple[dict, Any, np.ndarray]:

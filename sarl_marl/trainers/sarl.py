@@ -12,7 +12,8 @@ every step it takes is a real transition, exactly as for PPO and the baseline
 (``env_steps`` counts the task agent's env steps). ``lockstep=True`` instead puts both
 agents on copies of one level in one env that resets when both are done; the finished
 agent then waits, masked out of its loss (:meth:`Trainer.counters` shows the active
-fraction). Methods:
+fraction). With ``safe_process`` the safe agent's lane and update run in a worker process
+of their own (:mod:`.safe_worker`; the same run, on two cores). Methods:
 
 * ``ppo`` — the task agent alone, task reward only;
 * ``baseline`` — the task agent alone, task reward minus λ·impact (env option);
@@ -389,7 +390,7 @@ class Trainer:
             fixed = self.safe.log_probs(task_batch.obs) if need_fixed else None
             res = self.task.optimize(task_batch, fixed, self.distance, self.cfg.beta_value)
             stats.update(res.as_dict("task"))
-        safe_stats, policy, _seconds = self.worker.finish_update()
+        safe_stats, policy = self.worker.finish_update()
         self.safe.policy.load_state_dict(policy)
         if safe_stats is not None:
             stats.update(safe_stats.as_dict("safe"))
