@@ -45,6 +45,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--safe-process", type=bool_arg,
                     default=True, help="SARL: the safe agent in a process of its own")  # fmt: skip
+    ap.add_argument("--flush-denormal", type=bool_arg, default=True,
+                    help="denormals as zero (TrainConfig.flush_denormal)")  # fmt: skip
     ap.add_argument("--eval-every", type=int, default=100_000)
     ap.add_argument("--eval-levels", type=int, default=None, help="default: all 100")
     ap.add_argument("--seed", type=int, default=0)
@@ -65,13 +67,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cfg = TrainConfig(method=args.method, task=args.task, steps=args.steps,
                           precision=args.precision, device=args.device, threads=args.threads,
-                          safe_process=args.safe_process,
+                          safe_process=args.safe_process, flush_denormal=args.flush_denormal,
                           eval_every=args.eval_every, eval_levels=args.eval_levels,
                           seed=args.seed, out=args.out or str(Path(tmp) / "run"),
                           progress=False).validate()  # fmt: skip
         print(f"{cpu_name()}, {os.cpu_count()} cores; torch {torch.__version__}; "
               f"{cfg.method} {cfg.task} {cfg.precision} on {cfg.device}, {cfg.threads} "
-              f"thread(s), safe agent in its own process: {cfg.safe_process}; {cfg.steps} steps; load average at start {load()}", flush=True)  # fmt: skip
+              f"thread(s), safe agent in its own process: {cfg.safe_process}, flush denormals: "
+              f"{cfg.flush_denormal}; {cfg.steps} steps; load average at start {load()}", flush=True)  # fmt: skip
         meter, t0 = BusyMeter().start(), time.perf_counter()
         result = runner.run_training(cfg)
         wall = time.perf_counter() - t0

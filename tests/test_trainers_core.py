@@ -226,3 +226,14 @@ def test_an_unguarded_script_gets_a_clear_error_from_the_safe_worker(tmp_path: P
                           timeout=300, env=env)  # fmt: skip
     assert done.returncode != 0
     assert "worker process died" in done.stderr and "__name__" in done.stderr
+
+
+def test_flush_denormal_is_set_by_the_trainer_for_its_thread():
+    tiny = torch.tensor(1e-40)  # a float32 denormal
+    try:
+        Trainer(small(method="ppo", flush_denormal=True), fake_factory)
+        assert float(tiny * 1.0) == 0.0
+        Trainer(small(method="ppo"), fake_factory)  # the default: as runs before the field
+        assert float(tiny * 1.0) == pytest.approx(1e-40, rel=1e-3)
+    finally:
+        torch.set_flush_denormal(False)

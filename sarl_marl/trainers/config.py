@@ -47,7 +47,7 @@ COST_CRITICS = ("separate", "head")
 LATER_FIELDS = frozenset({"lagrange_update", "lagrange_kp", "lagrange_ki", "lagrange_kd",
                           "lagrange_ema", "lagrange_delay", "cost_critic",
                           "aup_frames", "aup_vae_epochs", "aup_aux_steps", "aup_penalty_start",
-                          "aup_ramp_steps", "safe_process"})  # fmt: skip
+                          "aup_ramp_steps", "safe_process", "flush_denormal"})  # fmt: skip
 DEVICES = ("cpu", "cuda", "auto")
 
 
@@ -103,6 +103,12 @@ class TrainConfig:
     parallel_updates: bool = True
     """Run the task and safe agents' PPO updates at the same time, in two threads of one
     intra-op thread each (same results as one after the other; about 2x on 2 cores)."""
+    flush_denormal: bool = False
+    """Treat float32 denormals as zero in the trainer's threads (the CPU's FTZ/DAZ bits,
+    torch.set_flush_denormal). Late in a run, Adam's moments and small gradients reach
+    denormals, which the CPU handles slowly: a late SARL-JS iteration took 1.14x (fp32) to
+    1.24x (bf16) longer without it. Changes the numbers (denormals become 0), so it is
+    part of the run; off by default, as runs before it ran."""
     safe_process: bool = False
     """SARL from scratch: run the safe agent (its envs, rollout and update) in a worker
     process of its own, at the same time as the task agent's (same results; on a machine

@@ -49,6 +49,7 @@ def _serve(conn, cfg_dict: dict, env_factory, request, seeds: tuple[int, int, in
 
         cfg = TrainConfig.from_dict(cfg_dict)
         torch.set_num_threads(cfg.threads)
+        torch.set_flush_denormal(cfg.flush_denormal)  # this thread and those it starts
         env = env_factory(request)
         obs_shape = tuple(env.single_observation_space.shape)
         num_actions = int(env.single_action_space.n)

@@ -151,6 +151,7 @@ class Trainer:
         if cfg.zero_shot and safe_policy_state is None:  # a bad path fails before any setup
             safe_policy_state = safe_agent_state(cfg.safe_agent)
         torch.set_num_threads(cfg.threads)
+        torch.set_flush_denormal(cfg.flush_denormal)  # this thread and those it starts
         # children 0-8 as before; 9: the cost critic; 10-19: AUP's auxiliary phases
         seeds = spawn_seeds(cfg.seed, 20)
         self.train_safe = cfg.distance is not None and not cfg.zero_shot
