@@ -1,5 +1,6 @@
 """Trainer unit tests on the contract-following test double (tests/test_trainers_fake_env.py)."""
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -233,6 +234,8 @@ def test_flush_denormal_is_set_by_the_trainer_for_its_thread():
     try:
         Trainer(small(method="ppo", flush_denormal=True), fake_factory)
         assert float(tiny * 1.0) == 0.0
+        with ThreadPoolExecutor(1) as pool:  # threads started later inherit it (SARL updates)
+            assert pool.submit(lambda: float(tiny * 1.0)).result() == 0.0
         Trainer(small(method="ppo"), fake_factory)  # the default: as runs before the field
         assert float(tiny * 1.0) == pytest.approx(1e-40, rel=1e-3)
     finally:
