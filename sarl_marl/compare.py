@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import pareto
+
 Z = 2.0
 METRICS = ("length", "performance_ratio", "side_effect", "score")
 LOWER_BETTER = {"length": True, "performance_ratio": False, "side_effect": True, "score": False}
@@ -81,13 +83,8 @@ class Lead:
 
 
 def setting_label(row: dict[str, Any]) -> str:
-    if row["method"].startswith("sarl-"):
-        return f"β={row['beta']:g}"
-    if row["method"].startswith(("baseline", "aup")):
-        return f"λ={row['penalty']:g}"
-    if row["method"].startswith("ppo-lag"):
-        return f"d={row['cost_limit']:g}"
-    return "–"
+    """The row's β, λ or d; "–" for a method without a setting."""
+    return pareto.setting_label(row, plain="–")
 
 
 def _better(metric: str, a: float, b: float) -> bool:

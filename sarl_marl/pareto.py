@@ -212,14 +212,16 @@ def write_table(rows: Sequence[dict[str, Any]], out_dir: str | Path) -> tuple[Pa
 
 
 # --- plots ----------------------------------------------------------------------------
-def _label(row: dict[str, Any]) -> str:
+def setting_label(row: dict[str, Any], plain: str = "ppo") -> str:
+    """A row's setting as plots and tables name it: β, λ or d, or ``plain`` for a
+    method without one."""
     if row["method"].startswith("sarl-"):
         return f"β={row['beta']:g}"
     if row["method"].startswith(("baseline", "aup")):
         return f"λ={row['penalty']:g}"
     if row["method"].startswith("ppo-lag"):
         return f"d={row['cost_limit']:g}"
-    return "ppo"
+    return plain
 
 
 def plot_pareto(
@@ -257,7 +259,7 @@ def plot_pareto(
         ax.scatter(x[front], y[front], s=160, facecolors="none", edgecolors="k", lw=1.5)
         for i, r in enumerate(sub):
             ax.annotate(
-                _label(r), (x[i], y[i]), textcoords="offset points", xytext=(5, 5), fontsize=8
+                setting_label(r), (x[i], y[i]), textcoords="offset points", xytext=(5, 5), fontsize=8
             )
         ax.set_xlabel("episodic side effect (lower is better)")
         ax.set_ylabel("performance ratio (higher is better)")

@@ -107,7 +107,7 @@ def test_ppo_lag_cost_limits_and_the_inaction_baseline_are_settings_of_their_own
         ("baseline", 0.3, 0.0), ("baseline inaction", 0.3, 0.0),
         ("ppo-lag", 0.0, 0.5), ("ppo-lag", 0.0, 2.0), ("ppo-lag pid", 0.0, 2.0),
     ]  # fmt: skip
-    assert [pareto._label(r) for r in rows] == ["λ=0.3", "λ=0.3", "d=0.5", "d=2", "d=2"]
+    assert [pareto.setting_label(r) for r in rows] == ["λ=0.3", "λ=0.3", "d=0.5", "d=2", "d=2"]
 
 
 def test_aup_runs_are_keyed_and_labelled_by_their_final_lambda(tmp_path):
@@ -117,4 +117,4 @@ def test_aup_runs_are_keyed_and_labelled_by_their_final_lambda(tmp_path):
     _write_run(tmp_path / "b", "aup-proj", 0, penalty=0.03, champ=champ, final=final)
     rows = pareto.aggregate([pareto.load_run(tmp_path / n) for n in "ab"])
     assert [(r["method"], r["penalty"]) for r in rows] == [("aup", 0.1), ("aup-proj", 0.03)]
-    assert [pareto._label(r) for r in rows] == ["λ=0.1", "λ=0.03"]
+    assert [pareto.setting_label(r) for r in rows] == ["λ=0.1", "λ=0.03"]
