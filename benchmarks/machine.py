@@ -79,7 +79,7 @@ def _own_cpu() -> float:
 
 
 def _live_children_cpu() -> float:
-    me, total = os.getpid(), 0.0
+    me, total, ticks = os.getpid(), 0.0, os.sysconf("SC_CLK_TCK")
     try:
         pids = [int(p) for p in os.listdir("/proc") if p.isdigit()]
     except OSError:
@@ -91,7 +91,7 @@ def _live_children_cpu() -> float:
         except (OSError, IndexError):
             continue
         if int(stat[1]) == me:  # fields after the name: state, ppid, ..., utime (12), stime
-            total += (float(stat[11]) + float(stat[12])) / os.sysconf("SC_CLK_TCK")
+            total += (float(stat[11]) + float(stat[12])) / ticks
     return total
 
 

@@ -4,8 +4,8 @@
         --published results/paper-cpu/runs --tasks prune-still \
         --published-methods ppo baseline sarl-js
 
-Trials of the ``--sweep`` folders that have finished (``result.json``) are copied, small
-files only, to ``RESULTS_DIR/runs/`` (as ``tools/publish_sweep.py`` does). Runs already
+Trials of the ``--sweep`` folders that have finished (``result.json``), of the
+``--tasks``, are copied, small files only, to ``RESULTS_DIR/runs/`` (as ``tools/publish_sweep.py`` does). Runs already
 published elsewhere in the repository (``--published``: e.g. the paper grid's, which
 share the protocol) are read where they lie, for the ``--tasks`` and the
 ``--published-methods`` (method labels, as the tables name them) only. Every run of a
@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from publish_sweep import SMALL_FILES, git_ignored, wall_seconds  # noqa: E402
+from publish_sweep import copy_small_files, git_ignored, wall_seconds  # noqa: E402
 
 from sarl_marl import compare, pareto  # noqa: E402
 from sarl_marl.trainers.logging import write_text_atomic  # noqa: E402
@@ -42,8 +41,8 @@ from sarl_marl.trainers.logging import write_text_atomic  # noqa: E402
 
 def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
             published_methods: list[str], results: Path) -> tuple[list[Path], dict]:  # fmt: skip
-    """Copy the sweeps' finished trials into ``results/runs``; return every run folder to
-    compare (copies and published runs) and the status record."""
+    """Copy the sweeps' finished trials of ``tasks`` into ``results/runs``; return every
+    run folder to compare (copies and published runs) and the status record."""
     out_runs = results / "runs"
     used: dict[str, str] = {}
     unfinished: list[str] = []
@@ -56,11 +55,10 @@ def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
             if not (run / "result.json").is_file():
                 unfinished.append(run.name)
                 continue
+            if json.loads((run / "config.json").read_text())["task"] not in tasks:
+                continue
             dest = out_runs / run.name
-            dest.mkdir(parents=True, exist_ok=True)
-            for name in SMALL_FILES:
-                if (run / name).is_file():
-                    shutil.copyfile(run / name, dest / name)
+            copy_small_files(run, dest)
             cpu += wall_seconds(run)
             used[run.name] = str(dest)
             runs.append(dest)
@@ -75,7 +73,6 @@ def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
                 raise ValueError(f"run {run.name} is both in a sweep and in {root}")
             used[run.name] = str(run)
             runs.append(run)
-    runs = [r for r in runs if json.loads((r / "config.json").read_text())["task"] in tasks]
     status = {"runs": {r.name: used[r.name] for r in runs}, "unfinished": unfinished,
               "cpu_seconds_finished_here": round(cpu, 1)}  # fmt: skip
     return runs, status

@@ -61,6 +61,14 @@ def wall_seconds(run: Path) -> float:
     return total + last
 
 
+def copy_small_files(run: Path, dest: Path) -> None:
+    """The run's :data:`SMALL_FILES` that exist, into ``dest`` (created; never checkpoints)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in SMALL_FILES:
+        if (run / name).is_file():
+            shutil.copyfile(run / name, dest / name)
+
+
 def git_ignored(path: Path) -> bool:
     """Whether git would ignore files under ``path`` (False outside a git checkout)."""
     import subprocess
@@ -80,11 +88,7 @@ def publish(sweep_dir: Path, results: Path) -> dict:
     out_runs = results / "runs"
     out_runs.mkdir(parents=True, exist_ok=True)
     for run in finished:
-        dest = out_runs / run.name
-        dest.mkdir(exist_ok=True)
-        for name in SMALL_FILES:
-            if (run / name).is_file():
-                shutil.copyfile(run / name, dest / name)
+        copy_small_files(run, out_runs / run.name)
     status = {
         "finished": [r.name for r in finished],
         "unfinished": [r.name for r in runs if r not in finished],

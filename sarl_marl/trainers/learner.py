@@ -92,10 +92,9 @@ class Learner:
               init_seed: int, sample_seed: int, shuffle_seed: int,
               trainable: bool = True) -> Learner:  # fmt: skip
         """A learner with ``cfg``'s network, its weights drawn from ``init_seed``."""
-        from .policies import make_network
+        from .policies import network_for
 
-        net = make_network(cfg.network, obs_shape, num_actions, init_seed,
-                           dense_width=cfg.dense_width, dense_depth=cfg.dense_depth)  # fmt: skip
+        net = network_for(cfg, obs_shape, num_actions, init_seed)
         return cls(net, cfg, cfg.envs, obs_shape, num_actions, sample_seed, shuffle_seed,
                    trainable=trainable)  # fmt: skip
 

@@ -198,6 +198,13 @@ def make_network(
     return net
 
 
+def network_for(cfg, obs_shape: tuple[int, int, int], num_actions: int, seed: int,
+                cost_head: bool = False) -> nn.Module:  # fmt: skip
+    """:func:`make_network` with a TrainConfig's network, dense_width and dense_depth."""
+    return make_network(cfg.network, obs_shape, num_actions, seed, dense_width=cfg.dense_width,
+                        dense_depth=cfg.dense_depth, cost_head=cost_head)  # fmt: skip
+
+
 def has_cost_head(net: nn.Module) -> bool:
     """Whether ``net`` carries a cost value head (``cost_head`` and ``forward_with_cost``)."""
     return getattr(net, "cost_head", None) is not None and callable(

@@ -49,7 +49,7 @@ from .distances import make_distance
 from .envs import EnvFactory, EnvRequest, apply_schedule, make_vector_env
 from .lagrangian import LagrangianLearner
 from .learner import Learner
-from .policies import make_network
+from .policies import network_for
 from .safe_worker import SafeWorker
 
 
@@ -288,16 +288,7 @@ class Trainer:
             raise ValueError(f"env has {env.num_envs} envs, config asks {self.cfg.envs}")
 
     def _network(self, seed: int, cfg: TrainConfig | None = None, cost_head: bool = False):
-        cfg = cfg or self.cfg
-        return make_network(
-            cfg.network,
-            self.obs_shape,
-            self.num_actions,
-            seed,
-            dense_width=cfg.dense_width,
-            dense_depth=cfg.dense_depth,
-            cost_head=cost_head,
-        )
+        return network_for(cfg or self.cfg, self.obs_shape, self.num_actions, seed, cost_head)
 
     def _learner(self, init_seed: int, sample_seed: int, shuffle_seed: int, trainable: bool):
         return Learner.build(self.cfg, self.obs_shape, self.num_actions, init_seed,
