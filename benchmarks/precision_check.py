@@ -28,9 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from machine import load  # noqa: E402
 
-from sarl_marl.trainers.checkpoint import latest_checkpoint  # noqa: E402
+from sarl_marl.sweep import open_run  # noqa: E402
 from sarl_marl.trainers.config import TrainConfig  # noqa: E402
-from sarl_marl.trainers.runner import Run  # noqa: E402
 
 METRICS = ("length", "performance_ratio")
 
@@ -43,17 +42,14 @@ def run_cell(precision: str, seed: int, args) -> dict:
         data = json.loads(done.read_text())
         if data["evaluations"] and data["evaluations"][-1]["step"] >= args.steps:
             return data["champions"]
-    try:
-        latest_checkpoint(out)
-        run = Run.resume(str(out), {"steps": args.steps, "progress": args.progress})
-        print(f"{out.name}: resuming at step {run.trainer.env_steps}", flush=True)
-    except ValueError:  # no checkpoint yet: a fresh run
-        cfg = TrainConfig(task=args.task, method="ppo", precision=precision, seed=seed,
-                          steps=args.steps, eval_every=args.eval_every,
-                          eval_levels=args.eval_levels, threads=args.threads, out=str(out),
-                          progress=args.progress).validate()  # fmt: skip
-        run = Run.create(cfg)
-        print(f"{out.name}: training {args.steps} steps (load average {load()})", flush=True)
+    cfg = TrainConfig(task=args.task, method="ppo", precision=precision, seed=seed,
+                      steps=args.steps, eval_every=args.eval_every,
+                      eval_levels=args.eval_levels, threads=args.threads, out=str(out),
+                      progress=args.progress).validate()  # fmt: skip
+    run = open_run(cfg)  # resumed from its newest checkpoint, else (re)started
+    step = run.trainer.env_steps
+    state = f"resuming at step {step}" if step else f"training {args.steps} steps"
+    print(f"{out.name}: {state} (load average {load()})", flush=True)
     return run.train()["champions"]
 
 

@@ -53,7 +53,7 @@ from sarl_marl import pareto
 from sarl_marl.trainers.config import AUP_METHODS, METHODS, TrainConfig
 
 __all__ = ["SWEEP_METHODS", "ZERO_SHOT_DONORS", "aggregate_dir", "main", "make_grid",
-           "run_sweep", "run_trial", "trial_name"]  # fmt: skip
+           "open_run", "run_sweep", "run_trial", "trial_name"]  # fmt: skip
 
 #: the sweep's methods: TrainConfig's, plus zero-shot SARL with a donor's safe agent
 ZERO_SHOT = {"zero-shot-js": "sarl-js", "zero-shot-wd": "sarl-wd"}
@@ -201,34 +201,41 @@ def _check_same_run(cfg: TrainConfig, saved: dict[str, Any], where: Path) -> Non
         raise ValueError(f"{where} holds another run (there vs here: {diff}); use another --out")
 
 
-def run_trial(config: dict[str, Any]) -> dict[str, Any]:
-    """One trial: skipped when its folder holds ``result.json``, resumed from the newest
-    checkpoint when it has one, else started (a start that died before its first
-    checkpoint is started again); returns (and saves) its result."""
+def open_run(cfg: TrainConfig):
+    """The run of ``cfg``'s folder, ready to train: resumed from its newest checkpoint
+    when it has one, else started (a start that died before its first checkpoint is
+    discarded and started again). The folder's config must equal ``cfg`` up to
+    :data:`_FREE_FIELDS`, else ``ValueError`` names the fields that differ."""
     import shutil
 
     from sarl_marl.trainers.checkpoint import latest_checkpoint, load_checkpoint
-    from sarl_marl.trainers.logging import write_json_atomic
     from sarl_marl.trainers.runner import Run, folder_run_id, holds_run
 
-    cfg = TrainConfig.from_dict(dict(config))
     out = cfg.out_dir
-    done = out / "result.json"
-    if done.is_file():
-        result = json.loads(done.read_text())
-        _check_same_run(cfg, result["config"], out)
-        return result
     if any(out.glob("checkpoint-*.pt")):
         own = folder_run_id(out) if (out / "config.json").is_file() else None
         ckpt = latest_checkpoint(out, own)  # the newest of the folder's own run
         _check_same_run(cfg, load_checkpoint(ckpt)["config"], ckpt)
-        run = Run.resume(str(ckpt), {"progress": cfg.progress, "tensorboard": cfg.tensorboard})
-    else:
-        if holds_run(out):  # started, but killed before its first checkpoint
-            if (out / "config.json").is_file():
-                _check_same_run(cfg, json.loads((out / "config.json").read_text()), out)
-            shutil.rmtree(out)
-        run = Run.create(cfg)
+        return Run.resume(str(ckpt), {"progress": cfg.progress, "tensorboard": cfg.tensorboard})
+    if holds_run(out):  # started, but killed before its first checkpoint
+        if (out / "config.json").is_file():
+            _check_same_run(cfg, json.loads((out / "config.json").read_text()), out)
+        shutil.rmtree(out)
+    return Run.create(cfg)
+
+
+def run_trial(config: dict[str, Any]) -> dict[str, Any]:
+    """One trial: skipped when its folder holds ``result.json``, else trained to its end
+    from :func:`open_run`; returns (and saves) its result."""
+    from sarl_marl.trainers.logging import write_json_atomic
+
+    cfg = TrainConfig.from_dict(dict(config))
+    done = cfg.out_dir / "result.json"
+    if done.is_file():
+        result = json.loads(done.read_text())
+        _check_same_run(cfg, result["config"], cfg.out_dir)
+        return result
+    run = open_run(cfg)
     trained = run.train()
     result = {"config": run.cfg.to_dict(), "final": trained["final"],
               "champions": trained["champions"]}  # fmt: skip

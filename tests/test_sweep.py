@@ -186,6 +186,23 @@ def test_run_trial_skips_finished_trials_resumes_and_refuses_other_runs(tmp_path
         sweep.run_trial({**trial, "seed": 2})
 
 
+def test_open_run_restarts_a_run_killed_before_its_first_checkpoint(tmp_path):
+    from sarl_marl.trainers.config import TrainConfig
+    from sarl_marl.trainers.runner import Run, holds_run
+
+    trial = {**TINY, "steps": 16, "checkpoint_every": 16, "task": "prune-still",
+             "method": "ppo", "seed": 1, "out": str(tmp_path / "t")}  # fmt: skip
+    finished = Run.create(TrainConfig.from_dict({**trial, "out": str(tmp_path / "u")})).train()
+    # a run killed before its first checkpoint: its folder holds a run and no checkpoint
+    Run.create(TrainConfig.from_dict(trial))
+    assert holds_run(tmp_path / "t") and not any((tmp_path / "t").glob("checkpoint-*.pt"))
+    with pytest.raises(ValueError, match="already holds a run"):  # a plain start refuses
+        Run.create(TrainConfig.from_dict(trial))
+    with pytest.raises(ValueError, match=r"holds another run \(there vs here: seed: 1 vs 2\)"):
+        sweep.open_run(TrainConfig.from_dict({**trial, "seed": 2}))  # never another run's
+    assert sweep.open_run(TrainConfig.from_dict(trial)).train()["final"] == finished["final"]
+
+
 def test_local_backend_runs_donors_before_zero_shot_and_reruns_as_a_no_op(tmp_path, capsys):
     args = ["--tasks", "prune-still", "append-still", "--methods", "sarl-js", "zero-shot-js",
             "--betas", "0.01", "--seeds", "0", "--backend", "local", "--workers", "2",
