@@ -117,7 +117,9 @@ class TrainConfig:
     precision: str = "fp32"
     """Network arithmetic: fp32, or bf16 (bfloat16 autocast for forward and backward,
     float32 weights, optimiser state, heads, losses and advantages; see
-    sarl_marl.trainers.precision)."""
+    sarl_marl.trainers.precision). bf16 is faster per step but learned less than fp32 in
+    benchmarks/precision_check.py (prune-still PPO, 3 seeds; docs/design.md): measure
+    speed with it, publish results from fp32."""
     device: str = "cpu"
     """Where the networks, their updates and inference run: cpu, cuda, or auto (cuda when
     torch sees a GPU). The env always runs on the CPU."""
