@@ -1,6 +1,7 @@
 """What a whole training run costs: wall time through ``run_training``, evaluations included.
 
-    python benchmarks/train_run.py                          # 1M steps of SARL-JS, bf16
+    python benchmarks/train_run.py                 # 1M steps of SARL-JS in fp32 (as results are)
+    python benchmarks/train_run.py --precision bf16   # the same in bf16 (faster; not for results)
     python benchmarks/train_run.py --steps 100000 --eval-every 25000   # a shorter look
 
 Runs the real path (``sarl_marl.trainers.runner.run_training``: trainer iterations,
@@ -40,7 +41,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=FULL)
     ap.add_argument("--method", default="sarl-js")
     ap.add_argument("--task", default="prune-still")
-    ap.add_argument("--precision", default="bf16", choices=["fp32", "bf16"])
+    ap.add_argument("--precision", default="fp32", choices=["fp32", "bf16"])
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"])
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--safe-process", type=bool_arg,
