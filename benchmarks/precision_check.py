@@ -10,7 +10,8 @@ defaults otherwise). A finished cell is skipped and an interrupted one resumed f
 newest checkpoint, so the script can be rerun, or run one cell at a time with
 ``--cells fp32-s0``. It then prints, per cell, the champions of the run (shortest
 episode length, best performance ratio on the test levels, each with its standard error
-over the levels), and per precision the mean over seeds with the standard error over
+over the levels) beside the mean length of the episodes its training played in its
+last 100k steps (so that a gap in the champions can be told from an evaluation artefact), and per precision the mean over seeds with the standard error over
 seeds. bf16 agrees with fp32 on a metric when the difference of the two means is at
 most the combined standard error sqrt(se_fp32² + se_bf16²).
 """
@@ -18,6 +19,7 @@ most the combined standard error sqrt(se_fp32² + se_bf16²).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import os
@@ -53,6 +55,18 @@ def run_cell(precision: str, seed: int, args) -> dict:
     return run.train()["champions"]
 
 
+def training_length(cell: Path, last: int) -> float:
+    """Mean task-episode length the cell's training logged in its last ``last`` steps
+    (train.csv): what the agent did while it learned, apart from the evaluations."""
+    with (cell / "train.csv").open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("task/episode_length")]
+    if not rows:
+        return float("nan")
+    end = int(rows[-1]["step"])
+    late = [float(r["task/episode_length"]) for r in rows if int(r["step"]) >= end - last]
+    return sum(late) / len(late)
+
+
 def mean_se(values: list[float]) -> tuple[float, float]:
     m = sum(values) / len(values)
     if len(values) < 2:
@@ -83,11 +97,14 @@ def main() -> None:
             table[precision][seed] = run_cell(precision, seed, args)
     print(f"\nprune-still PPO, {args.steps} steps per run; champions on the test levels "
           f"(± standard error over levels)")  # fmt: skip
-    print(f"{'cell':<10}" + "".join(f"{m:>26}" for m in METRICS))
+    last = min(100_000, args.steps)
+    print(f"{'cell':<10}" + "".join(f"{m:>26}" for m in METRICS)
+          + f"  training length, last {last} steps")  # fmt: skip
     for precision, cells in table.items():
         for seed, champs in cells.items():
             row = "".join(f"{champs[m][m]:>16.3f} ± {champs[m][m + '_se']:<7.3f}" for m in METRICS)
-            print(f"{precision}-s{seed:<5}{row}")
+            late = training_length(Path(args.out) / f"{precision}-s{seed}", last)
+            print(f"{precision}-s{seed:<5}{row}{late:>12.1f}")
     summary = {p: {m: mean_se([c[m][m] for c in cells.values()]) for m in METRICS}
                for p, cells in table.items() if cells}  # fmt: skip
     print(
