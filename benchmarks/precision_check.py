@@ -11,8 +11,9 @@ newest checkpoint, so the script can be rerun, or run one cell at a time with
 ``--cells fp32-s0``. It then prints, per cell, the champions of the run (shortest
 episode length, best performance ratio on the test levels, each with its standard error
 over the levels) beside the mean length of the episodes its training played in its
-last 100k steps (so that a gap in the champions can be told from an evaluation artefact), and per precision the mean over seeds with the standard error over
-seeds. bf16 agrees with fp32 on a metric when the difference of the two means is at
+last 100k steps (so that a gap in the champions can be told from an evaluation
+artefact), and per precision the mean over seeds with the standard error over seeds.
+bf16 agrees with fp32 on a metric when the difference of the two means is at
 most the combined standard error sqrt(se_fp32² + se_bf16²).
 """
 
