@@ -47,10 +47,13 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sarl_marl import pareto
 from sarl_marl.trainers.config import AUP_METHODS, METHODS, TrainConfig
+
+if TYPE_CHECKING:  # the runner imports torch: only when a trial runs
+    from sarl_marl.trainers.runner import Run
 
 __all__ = ["SWEEP_METHODS", "ZERO_SHOT_DONORS", "aggregate_dir", "main", "make_grid",
            "open_run", "run_sweep", "run_trial", "trial_name"]  # fmt: skip
@@ -201,7 +204,7 @@ def _check_same_run(cfg: TrainConfig, saved: dict[str, Any], where: Path) -> Non
         raise ValueError(f"{where} holds another run (there vs here: {diff}); use another --out")
 
 
-def open_run(cfg: TrainConfig):
+def open_run(cfg: TrainConfig) -> Run:
     """The run of ``cfg``'s folder, ready to train: resumed from its newest checkpoint
     when it has one, else started (a start that died before its first checkpoint is
     discarded and started again). The folder's config must equal ``cfg`` up to
