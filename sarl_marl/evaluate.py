@@ -86,6 +86,27 @@ def levels_of(spec: str, limit: int | None) -> list:
     return resolve_test_levels(cfg).levels
 
 
+def level_env(level, seed: int, **env_options):
+    """One env on ``level``, reset, seeded as :func:`evaluate` seeds it (the level's own
+    seed for its dynamics and its action sampling): ``(env, obs, act)``, where
+    ``act(policy, obs, t)`` is the evaluation's action at step ``t``. ``env_options``
+    go to :class:`~sarl_marl.vector.SafeLifeVectorEnv` (render mode, reward channels)."""
+    from sarl_marl.trainers.champions import LevelUniforms, inverse_cdf, level_seeds
+    from sarl_marl.vector import SafeLifeVectorEnv
+
+    (own,) = level_seeds(seed, [level])
+    env = SafeLifeVectorEnv(1, task=[level], agents=("task",), seed=[own], autoreset=False,
+                            **env_options)  # fmt: skip
+    uniforms = LevelUniforms([own])
+    obs, _ = env.reset(seed=[own])
+
+    def act(policy, obs, t: int) -> np.ndarray:
+        logp, _ = policy(torch.from_numpy(np.asarray(obs))[:, 0])
+        return inverse_cdf(logp, uniforms.at(t, [0]))[:, None]
+
+    return env, obs, act
+
+
 @torch.inference_mode()
 def record_gif(policy, levels: list, k: int, out: Path, seed: int, agent: str = "task",
                max_steps: int = 1000) -> dict:  # fmt: skip
@@ -94,19 +115,11 @@ def record_gif(policy, levels: list, k: int, out: Path, seed: int, agent: str = 
     caption line, as a GIF; return the episode's metrics."""
     from PIL import Image, ImageDraw
 
-    from sarl_marl.trainers.champions import LevelUniforms, inverse_cdf, level_seeds
-    from sarl_marl.vector import SafeLifeVectorEnv
-
-    (own,) = level_seeds(seed, [levels[k]])
-    env = SafeLifeVectorEnv(1, task=[levels[k]], agents=("task",), seed=[own],
-                            render_mode="rgb_array", autoreset=False)  # fmt: skip
-    uniforms = LevelUniforms([own])
-    obs, _ = env.reset(seed=[own])
+    env, obs, act = level_env(levels[k], seed, render_mode="rgb_array")
     name = Path(str(levels[k].name)).name
     frames, captions, record, reward = [env.render(0)], [f"{name}  step 0"], None, 0.0
     for t in range(max_steps):
-        logp, _ = policy(torch.from_numpy(np.asarray(obs))[:, 0])
-        obs, r, _te, _tr, infos = env.step(inverse_cdf(logp, uniforms.at(t, [0]))[:, None])
+        obs, r, _te, _tr, infos = env.step(act(policy, obs, t))
         reward += float(r[0, 0])
         frames.append(env.render(0))
         captions.append(f"{name}  step {t + 1}  reward {reward:g}")

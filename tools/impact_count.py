@@ -26,24 +26,16 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sarl_marl.evaluate import checkpoint_of, levels_of, load_policy  # noqa: E402
+from sarl_marl.evaluate import checkpoint_of, level_env, levels_of, load_policy  # noqa: E402
 
 
 @torch.inference_mode()
 def impact_count(policy, level, seed: int, baseline: str = "starting-state") -> dict:
     """One evaluation episode of ``level``: its impact count, length and performance."""
-    from sarl_marl.trainers.champions import LevelUniforms, inverse_cdf, level_seeds
-    from sarl_marl.vector import SafeLifeVectorEnv
-
-    (own,) = level_seeds(seed, [level])
-    env = SafeLifeVectorEnv(1, task=[level], agents=("task",), seed=[own], autoreset=False,
-                            rewards={"task": "impact"}, baseline=baseline)  # fmt: skip
-    uniforms = LevelUniforms([own])
-    obs, _ = env.reset(seed=[own])
+    env, obs, act = level_env(level, seed, rewards={"task": "impact"}, baseline=baseline)
     total = 0.0
     for t in range(1000):
-        logp, _ = policy(torch.from_numpy(np.asarray(obs))[:, 0])
-        obs, r, _te, _tr, infos = env.step(inverse_cdf(logp, uniforms.at(t, [0]))[:, None])
+        obs, r, _te, _tr, infos = env.step(act(policy, obs, t))
         total += float(r[0, 0])
         if infos["episodes"]:
             record = infos["episodes"][0]

@@ -5,7 +5,8 @@
         --published-methods ppo baseline sarl-js
 
 Trials of the ``--sweep`` folders that have finished (``result.json``), of the
-``--tasks``, are copied, small files only, to ``RESULTS_DIR/runs/`` (as ``tools/publish_sweep.py`` does). Runs already
+``--tasks``, are copied, small files only, to ``RESULTS_DIR/runs/`` (as
+``tools/publish_sweep.py`` does). Runs already
 published elsewhere in the repository (``--published``: e.g. the paper grid's, which
 share the protocol) are read where they lie, for the ``--tasks`` and the
 ``--published-methods`` (method labels, as the tables name them) only. Every run of a
