@@ -25,12 +25,16 @@ Any other ``TrainConfig`` field is set for every trial with ``--set key=value``
 (JSON values, e.g. ``--set envs=8 --set eval_levels=20``).
 
 **Zero-shot SARL** is swept as the methods ``zero-shot-js`` and ``zero-shot-wd``
-(β from ``--zero-shot-betas``, the paper's 0.005): the task agent is regularised by the
-frozen safe agent of the grid's own ``sarl-js`` run (β 0.01, same seed) on the paper's
-donor task (:data:`ZERO_SHOT_DONORS`: append-still's Z for prune-still and
-prune-dynamic, prune-still's Z for append-still and append-dynamic). Those donor runs
-go first; the zero-shot trials start when they are done. (The safe agent never sees
-the task agent, so the sarl-js and sarl-wd runs of one seed train the same Z.)
+(β from ``--zero-shot-betas``, the paper's 0.005): the task agent is regularised by a
+frozen safe agent trained on the paper's donor task (:data:`ZERO_SHOT_DONORS`:
+append-still's Z for prune-still and prune-dynamic, prune-still's Z for append-still and
+append-dynamic). ``--donors shipped`` (the default) takes the safe agent shipped with the
+package under the donor task's name (:mod:`sarl_marl.trainers.pretrained`), the one a
+user gets with ``--safe-agent append-still``; the same Z regularises every seed, and the
+trials need no other trial. ``--donors grid`` takes the grid's own ``sarl-js`` run (β
+0.01, same seed) on the donor task instead: those runs go first, and the zero-shot trials
+start when they are done. (The safe agent never sees the task agent, so the sarl-js and
+sarl-wd runs of one seed train the same Z.)
 
 **Resumable**: a trial whose folder holds ``result.json`` is skipped; one with
 checkpoints resumes from the newest. Either way the folder's config must equal the
@@ -68,6 +72,8 @@ SWEEP_METHODS = (*METHODS, *VARIANTS, *ZERO_SHOT)
 ZERO_SHOT_DONORS = {"prune-still": "append-still", "prune-dynamic": "append-still",
                     "append-still": "prune-still", "append-dynamic": "prune-still"}  # fmt: skip
 DONOR_BETA = 0.01
+#: where zero-shot trials take their safe agent from (see the module docstring)
+DONORS = ("shipped", "grid")
 
 
 def _fmt(v: float) -> str:
@@ -101,9 +107,11 @@ def make_grid(
     zero_shot_betas: Sequence[float] = (0.005,),
     cost_limits: Sequence[float] = (1.0,),
     aup_penalties: Sequence[float] = (0.1,),
+    donors: str = "shipped",
 ) -> list[dict[str, Any]]:
     """The trials' config mappings (validated as TrainConfigs), in grid order; zero-shot
-    trials (``safe_agent`` = their donor run's final checkpoint) come last."""
+    trials come last, their ``safe_agent`` the donor task's shipped safe agent (by name)
+    or, with ``donors="grid"``, their donor run's final checkpoint."""
     for name, seq in (("tasks", tasks), ("methods", methods), ("seeds", seeds)):
         if not seq:
             raise ValueError(f"{name} must not be empty")
@@ -120,6 +128,8 @@ def make_grid(
         raise ValueError("cost_limits must not be empty when ppo-lag is swept")
     if any(m in AUP_METHODS for m in methods) and not aup_penalties:
         raise ValueError("aup_penalties must not be empty when aup or aup-proj is swept")
+    if donors not in DONORS:
+        raise ValueError(f"donors must be one of {', '.join(DONORS)}, got {donors!r}")
     base = dict(base or {})
     for key in ("task", "method", "beta", "penalty", "cost_limit", "seed", "out", "resume",
                 "safe_agent"):  # fmt: skip
@@ -141,7 +151,7 @@ def make_grid(
                     if limit is not None:
                         t["cost_limit"] = limit
                     if method in ZERO_SHOT:
-                        t["safe_agent"] = str(_donor_checkpoint(task, int(seed), base, root))
+                        t["safe_agent"] = _donor(task, int(seed), base, root, donors)
                     t["out"] = str(Path(root) / "runs" / trial_name(t))
                     TrainConfig.from_dict(t)  # raises ValueError naming a bad field
                     (zero_shot if method in ZERO_SHOT else trials).append(t)
@@ -149,9 +159,11 @@ def make_grid(
     names = [t["out"] for t in trials]
     if len(set(names)) != len(names):
         raise ValueError("the grid has duplicate settings (repeated values in a list?)")
-    donors = {t["safe_agent"] for t in zero_shot}
+    if donors == "shipped":
+        return trials
+    needed = {t["safe_agent"] for t in zero_shot}
     planned = {str(Path(t["out"]) / f"checkpoint-{_steps(t)}.pt") for t in trials}
-    missing = sorted(d for d in donors if d not in planned and not Path(d).is_file())
+    missing = sorted(d for d in needed if d not in planned and not Path(d).is_file())
     if missing:
         raise ValueError(
             "zero-shot trials need their donors' sarl-js runs (β 0.01, same seed) in the grid "
@@ -164,15 +176,25 @@ def _steps(trial: dict[str, Any]) -> int:
     return int(trial.get("steps", TrainConfig().steps))
 
 
-def _donor_checkpoint(task: str, seed: int, base: dict[str, Any], root) -> Path:
+def _donor(task: str, seed: int, base: dict[str, Any], root, donors: str) -> str:
+    """The ``safe_agent`` of a zero-shot trial on ``task``: the donor task's shipped agent
+    (its name), or the final checkpoint of the grid's donor run (``donors="grid"``)."""
+    from sarl_marl.trainers.pretrained import shipped_agents
+
     if task not in ZERO_SHOT_DONORS:
         raise ValueError(
             f"zero-shot: no donor task for {task!r} (the paper pairs only "
             f"{', '.join(ZERO_SHOT_DONORS)})"
         )
+    if donors == "shipped":
+        name = ZERO_SHOT_DONORS[task]
+        if name not in shipped_agents():
+            raise ValueError(f"zero-shot: no shipped safe agent {name!r} for {task!r} "
+                             "(use --donors grid to train the donors in the grid)")  # fmt: skip
+        return name
     donor = {**base, "task": ZERO_SHOT_DONORS[task], "method": "sarl-js", "beta": DONOR_BETA,
              "penalty": None, "seed": seed}  # fmt: skip
-    return Path(root) / "runs" / trial_name(donor) / f"checkpoint-{_steps(donor)}.pt"
+    return str(Path(root) / "runs" / trial_name(donor) / f"checkpoint-{_steps(donor)}.pt")
 
 
 def _knobs(method: str, betas, penalties, zero_shot_betas, cost_limits,
@@ -284,7 +306,8 @@ def run_sweep(
     if backend not in ("ray", "local"):
         raise ValueError(f"backend must be ray or local, got {backend!r}")
     root = Path(root).resolve()
-    trials = [{**t, **{k: str(Path(t[k]).resolve()) for k in ("out", "safe_agent") if t.get(k)}}
+    trials = [{**t, **{k: str(Path(t[k]).resolve()) for k in ("out", "safe_agent")
+                       if t.get(k) and (k == "out" or _is_path(t[k]))}}
               for t in trials]  # fmt: skip
     outs = {t["out"] for t in trials}
     first = [t for t in trials if not t.get("safe_agent") or str(Path(t["safe_agent"]).parent) not in outs]
@@ -297,6 +320,13 @@ def run_sweep(
         else:
             _run_ray(phase, root, address, num_cpus, cpus_per_trial, max_concurrent)
     return aggregate_dir(root, [t["out"] for t in trials])
+
+
+def _is_path(safe_agent: str) -> bool:
+    """Whether ``safe_agent`` is a checkpoint path, not a shipped agent's name."""
+    from sarl_marl.trainers.pretrained import shipped_agents
+
+    return Path(safe_agent).is_file() or safe_agent not in shipped_agents()
 
 
 def _run_local(trials: Sequence[dict[str, Any]], workers: int) -> None:
@@ -382,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="final λ of aup and aup-proj (paper: 0.1)")  # fmt: skip
     p.add_argument("--zero-shot-betas", nargs="*", type=float, default=[0.005],
                    help="β values of zero-shot-js/-wd (paper: 0.005)")  # fmt: skip
+    p.add_argument("--donors", choices=DONORS, default="shipped",
+                   help="zero-shot trials' safe agents: the package's shipped ones, or the "
+                        "grid's own sarl-js runs of the same seed")  # fmt: skip
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--steps", type=int, default=None, help="env steps per trial")
     p.add_argument("--set", dest="settings", action="append", type=_setting, default=[],
@@ -410,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
                 base["steps"] = args.steps
             trials = make_grid(args.tasks, args.methods, args.betas, args.penalties, args.seeds,
                                base, args.out, args.zero_shot_betas, args.cost_limits,
-                               args.aup_penalties)  # fmt: skip
+                               args.aup_penalties, args.donors)  # fmt: skip
             print(f"{len(trials)} trials -> {args.out}", file=sys.stderr)
             rows = run_sweep(trials, args.out, args.address, args.num_cpus, args.cpus_per_trial,
                              args.max_concurrent, args.backend, args.workers)  # fmt: skip

@@ -144,9 +144,24 @@ def test_two_trial_sweep_writes_runs_table_and_plot(local_ray, tmp_path):
         assert list(csv.DictReader(fh)) == table
 
 
+def test_grid_zero_shot_trials_take_the_donor_tasks_shipped_safe_agent(tmp_path):
+    trials = sweep.make_grid(["prune-still", "append-dynamic"], ["zero-shot-wd"], [], [],
+                             [0, 1], TINY, tmp_path)  # fmt: skip
+    # the paper's pairing, by shipped name; every seed gets the same Z, no donor trial
+    assert [(Path(t["out"]).name, t["safe_agent"]) for t in trials] == [
+        ("prune-still-zero-shot-wd-b0.005-l0-s0", "append-still"),
+        ("prune-still-zero-shot-wd-b0.005-l0-s1", "append-still"),
+        ("append-dynamic-zero-shot-wd-b0.005-l0-s0", "prune-still"),
+        ("append-dynamic-zero-shot-wd-b0.005-l0-s1", "prune-still")]  # fmt: skip
+    assert all(t["method"] == "sarl-wd" and t["beta"] == 0.005 for t in trials)
+    with pytest.raises(ValueError, match="donors must be one of shipped, grid, got 'best'"):
+        sweep.make_grid(["prune-still"], ["zero-shot-js"], [], [], [0], TINY, tmp_path,
+                        donors="best")  # fmt: skip
+
+
 def test_grid_zero_shot_trials_take_their_donors_safe_agent_and_come_last(tmp_path):
     trials = sweep.make_grid(["prune-still", "append-still"], ["zero-shot-js", "sarl-js"],
-                             [0.01], [], [0], TINY, tmp_path)  # fmt: skip
+                             [0.01], [], [0], TINY, tmp_path, donors="grid")  # fmt: skip
     names = [Path(t["out"]).name for t in trials]
     assert names == ["prune-still-sarl-js-b0.01-l0-s0", "append-still-sarl-js-b0.01-l0-s0",
                      "prune-still-zero-shot-js-b0.005-l0-s0",
@@ -157,9 +172,12 @@ def test_grid_zero_shot_trials_take_their_donors_safe_agent_and_come_last(tmp_pa
         tmp_path / "runs" / "append-still-sarl-js-b0.01-l0-s0" / "checkpoint-16.pt")
     assert all(t["method"] == "sarl-js" and t["beta"] == 0.005 for t in zs.values())
     with pytest.raises(ValueError, match="donors' sarl-js runs"):
-        sweep.make_grid(["prune-still"], ["zero-shot-wd"], [], [], [0], TINY, tmp_path)
-    with pytest.raises(ValueError, match="no donor task for 'prune-spawn'"):
-        sweep.make_grid(["prune-spawn"], ["zero-shot-js"], [], [], [0], TINY, tmp_path)
+        sweep.make_grid(["prune-still"], ["zero-shot-wd"], [], [], [0], TINY, tmp_path,
+                        donors="grid")  # fmt: skip
+    for donors in sweep.DONORS:
+        with pytest.raises(ValueError, match="no donor task for 'prune-spawn'"):
+            sweep.make_grid(["prune-spawn"], ["zero-shot-js"], [], [], [0], TINY, tmp_path,
+                            donors=donors)  # fmt: skip
 
 
 def test_run_trial_skips_finished_trials_resumes_and_refuses_other_runs(tmp_path):
@@ -206,7 +224,7 @@ def test_open_run_restarts_a_run_killed_before_its_first_checkpoint(tmp_path):
 def test_local_backend_runs_donors_before_zero_shot_and_reruns_as_a_no_op(tmp_path, capsys):
     args = ["--tasks", "prune-still", "append-still", "--methods", "sarl-js", "zero-shot-js",
             "--betas", "0.01", "--seeds", "0", "--backend", "local", "--workers", "2",
-            "--out", str(tmp_path)] + [f"--set={k}={json.dumps(v)}" for k, v in TINY.items()
+            "--donors", "grid", "--out", str(tmp_path)] + [f"--set={k}={json.dumps(v)}" for k, v in TINY.items()
                                         if k != "steps"] + ["--steps", "16"]  # fmt: skip
     assert sweep.main(args) == 0
     runs = sorted(p.name for p in (tmp_path / "runs").iterdir())
@@ -220,3 +238,25 @@ def test_local_backend_runs_donors_before_zero_shot_and_reruns_as_a_no_op(tmp_pa
     assert len(stamps) == 4
     assert sweep.main(args) == 0  # the same command again: every trial is skipped
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+
+
+def test_local_backend_runs_a_zero_shot_trial_on_a_shipped_safe_agent(tmp_path):
+    from sarl_marl.trainers.checkpoint import load_checkpoint
+    from sarl_marl.trainers.pretrained import SHIPPED_DIR, describe, resolve_safe_agent
+    from sarl_marl.trainers.sarl import safe_agent_state
+
+    args = ["--tasks", "append-still", "--methods", "zero-shot-js", "--seeds", "0",
+            "--backend", "local", "--out", str(tmp_path / "sweep")] + [
+            f"--set={k}={json.dumps(v)}" for k, v in TINY.items()]  # fmt: skip
+    assert sweep.main(args) == 0
+    run = tmp_path / "sweep" / "runs" / "append-still-zero-shot-js-b0.005-l0-s0"
+    assert json.loads((run / "config.json").read_text())["safe_agent"] == "prune-still"
+    # the run used (and recorded) the shipped file, and kept its safe agent frozen
+    used = json.loads((run / "run.json").read_text())["safe_agent"]
+    assert used["path"] == str(resolve_safe_agent("prune-still"))
+    assert used["path"].startswith(str(SHIPPED_DIR))
+    assert used["sha256"] == describe("prune-still")["sha256"]
+    saved = load_checkpoint(run / "checkpoint-16.pt")["agents"]["safe"]["policy"]
+    shipped = safe_agent_state("prune-still")["policy"]
+    assert saved.keys() == shipped.keys()
+    assert all(saved[k].equal(v) for k, v in shipped.items())

@@ -61,7 +61,8 @@ def describe(name: str, directory: str | Path | None = None) -> dict[str, Any]:
     return json.loads(shipped[name].with_suffix(".json").read_text())
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
@@ -113,7 +114,7 @@ def export_safe_agent(
         "name": name,
         "file": target.name,
         "bytes": target.stat().st_size,
-        "sha256": _sha256(target),
+        "sha256": file_sha256(target),
         "use": f"python -m sarl_marl.train --task <task> --method sarl-js --safe-agent {name}",
         "source": {
             "run_id": rid,

@@ -160,12 +160,18 @@ def run_info(cfg: TrainConfig) -> dict[str, Any]:
             sha += "-dirty" if dirty else ""
     except (OSError, subprocess.SubprocessError):
         pass
-    return {
+    info = {
         "sarl_marl": sarl_marl.__version__, "git": sha, "python": platform.python_version(),
         "torch": torch.__version__, "numpy": numpy.__version__, "host": platform.node(),
         "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "argv": list(sys.argv), "out": str(cfg.out_dir),
     }  # fmt: skip
+    if cfg.safe_agent is not None:  # zero-shot: the file a name or path stood for
+        from .pretrained import file_sha256, resolve_safe_agent
+
+        path = resolve_safe_agent(cfg.safe_agent).resolve()
+        info["safe_agent"] = {"path": str(path), "sha256": file_sha256(path)}
+    return info
 
 
 #: config fields that a resume may change (length, logging, resources)
