@@ -19,7 +19,8 @@ levels, evaluation seed, PPO settings, shaping), or nothing is written. Then wri
 * ``verdict.md`` — who leads each metric, by the fixed rule of :mod:`sarl_marl.compare`,
   and the members of each Pareto front;
 * ``status.json`` — every run used and where it lies, the unfinished trials, and the
-  CPU time of the finished ones.
+  CPU time of the finished sweep trials (``untimed``: those published before
+  ``timing.csv`` was, whose time is not in the sum).
 
 Rerun it whenever trials finish; it rewrites everything it owns.
 """
@@ -47,6 +48,7 @@ def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
     out_runs = results / "runs"
     used: dict[str, str] = {}
     unfinished: list[str] = []
+    untimed: list[str] = []  # finished, but published before timing.csv was
     cpu = 0.0
     runs: list[Path] = []
     for sweep in sweeps:
@@ -60,7 +62,10 @@ def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
                 continue
             dest = out_runs / run.name
             copy_small_files(run, dest)
-            cpu += wall_seconds(run)
+            if (dest / "timing.csv").is_file():
+                cpu += wall_seconds(dest)
+            else:
+                untimed.append(run.name)
             used[run.name] = str(dest)
             runs.append(dest)
     for root in published:
@@ -75,7 +80,7 @@ def collect(sweeps: list[Path], published: list[Path], tasks: list[str],
             used[run.name] = str(run)
             runs.append(run)
     status = {"runs": {r.name: used[r.name] for r in runs}, "unfinished": unfinished,
-              "cpu_seconds_finished_here": round(cpu, 1)}  # fmt: skip
+              "cpu_seconds_finished_here": round(cpu, 1), "untimed": untimed}  # fmt: skip
     return runs, status
 
 

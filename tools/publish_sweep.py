@@ -4,8 +4,8 @@
 
 For every trial folder under ``SWEEP_DIR/runs`` that holds ``result.json`` (finished),
 copies ``config.json``, ``evaluations.csv`` / ``.json``, ``test_levels.json``,
-``run.json``, ``result.json`` and an AUP run's ``aup.json`` to ``RESULTS_DIR/runs/<trial>/`` (never
-checkpoints). Then writes, from the finished trials only:
+``run.json``, ``result.json``, ``timing.csv`` and an AUP run's ``aup.json`` to
+``RESULTS_DIR/runs/<trial>/`` (never checkpoints). Then writes, from the finished trials only:
 
 * ``results.csv`` / ``results.md`` — champion and final metrics, mean ± s.e. over seeds,
   one row per (task, method, β, λ) (:mod:`sarl_marl.pareto`);
@@ -15,7 +15,9 @@ checkpoints). Then writes, from the finished trials only:
 * ``findings.md`` — the paper's four findings, each decided by the fixed rules of
   :mod:`sarl_marl.findings` (pending until its settings have all their seeds);
 * ``status.json`` — finished and unfinished trials, and the CPU time of the finished ones
-  (the sum of their training processes' wall time, from ``timing.csv``).
+  (the sum of their training processes' wall time, from ``timing.csv``, the sweep's or
+  the published copy); ``untimed`` lists finished trials with neither (published before
+  ``timing.csv`` was), whose time is not in the sum.
 
 Rerun it whenever trials finish; it rewrites everything it owns.
 """
@@ -36,7 +38,7 @@ from sarl_marl.plot import plot_runs  # noqa: E402
 from sarl_marl.trainers.logging import write_text_atomic  # noqa: E402
 
 SMALL_FILES = ("config.json", "evaluations.csv", "evaluations.json", "test_levels.json",
-               "run.json", "result.json", "aup.json")  # fmt: skip
+               "run.json", "result.json", "timing.csv", "aup.json")  # fmt: skip
 
 
 def wall_seconds(run: Path) -> float:
@@ -89,10 +91,12 @@ def publish(sweep_dir: Path, results: Path) -> dict:
     out_runs.mkdir(parents=True, exist_ok=True)
     for run in finished:
         copy_small_files(run, out_runs / run.name)
+    timed = [r for r in finished if (out_runs / r.name / "timing.csv").is_file()]
     status = {
         "finished": [r.name for r in finished],
         "unfinished": [r.name for r in runs if r not in finished],
-        "cpu_seconds_finished": round(sum(wall_seconds(r) for r in finished), 1),
+        "cpu_seconds_finished": round(sum(wall_seconds(out_runs / r.name) for r in timed), 1),
+        "untimed": [r.name for r in finished if r not in timed],
     }
     if finished:
         rows = pareto.aggregate([pareto.load_run(r) for r in finished])
