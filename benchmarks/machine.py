@@ -7,21 +7,16 @@ scripts from the repository root; this folder is then on ``sys.path``).
 from __future__ import annotations
 
 import os
-import platform
 import time
 
 import torch
 
+from sarl_marl.trainers.runner import cpu_model
+
 
 def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+    """The CPU's model name, as every run's ``run.json`` records it."""
+    return cpu_model()
 
 
 def cpu_flags() -> set[str]:

@@ -37,6 +37,13 @@ def test_default_folders_get_a_suffix_and_explicit_ones_are_refused(tmp_path, mo
         Run.create(cfg(out=str(first.out)), fake_factory, LEVELS)
     info = json.loads((first.out / "run.json").read_text())
     assert info["sarl_marl"] and "started" in info and info["torch"]
+    import torch
+
+    from sarl_marl.trainers.runner import cpu_model
+
+    # exact reproduction holds on the same kind of CPU: the run says which it had
+    assert info["cpu"] == cpu_model() != "" and info["cpu"] != "unknown"
+    assert info["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
 
 
 def test_checkpoints_follow_the_steps_and_none_after_the_first_iteration(tmp_path):

@@ -135,8 +135,26 @@ def _writable(path: Path) -> Path:
     return path
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; the platform's processor string elsewhere).
+
+    Recorded with every run because a run is bit-for-bit reproducible from its seed on
+    the same kind of CPU only: torch's CPU kernels differ by instruction set (AVX2,
+    AVX-512, AMX), and so do the last bits of their floating-point results."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def run_info(cfg: TrainConfig) -> dict[str, Any]:
-    """Provenance of a run: package version, git commit, library versions, command."""
+    """Provenance of a run: package version, git commit, library versions, CPU, command."""
     import platform
     import subprocess
     import sys
@@ -163,6 +181,7 @@ def run_info(cfg: TrainConfig) -> dict[str, Any]:
     info = {
         "sarl_marl": sarl_marl.__version__, "git": sha, "python": platform.python_version(),
         "torch": torch.__version__, "numpy": numpy.__version__, "host": platform.node(),
+        "cpu": cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "argv": list(sys.argv), "out": str(cfg.out_dir),
     }  # fmt: skip
