@@ -141,3 +141,17 @@ def test_a_copied_run_folder_resumes_where_it_lies(tmp_path):
     assert resumed.out == tmp_path / "b" and (tmp_path / "b" / "checkpoint-30.pt").is_file()
     after = {p.name: p.read_bytes() for p in (tmp_path / "a").iterdir() if p.is_file()}
     assert after == before  # the original run folder is untouched
+
+
+def test_resume_on_another_kind_of_cpu_warns(tmp_path):
+    import warnings
+
+    r = run(cfg(out=str(tmp_path / "r")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the CPU it started on: no warning
+        Run.resume(str(r.out), {"steps": 40}, fake_factory, LEVELS)
+    info_path = r.out / "run.json"
+    info = json.loads(info_path.read_text())
+    info_path.write_text(json.dumps({**info, "cpu": "Other CPU", "cpu_capability": "AVX512"}))
+    with pytest.warns(UserWarning, match=r"started on Other CPU \(AVX512\) and resumes on "):
+        Run.resume(str(r.out), {"steps": 50}, fake_factory, LEVELS)

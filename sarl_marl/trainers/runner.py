@@ -153,6 +153,29 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+def warn_if_other_cpu(folder: Path) -> None:
+    """Warn when the run in ``folder`` started on another kind of CPU than this one (its
+    ``run.json``): it continues correctly, but not bit for bit as it would have there."""
+    import warnings
+
+    import torch
+
+    try:
+        info = json.loads((Path(folder) / "run.json").read_text())
+    except (OSError, ValueError):
+        return
+    if not isinstance(info, dict) or "cpu" not in info:  # from before CPUs were recorded
+        return
+    then = (info.get("cpu"), info.get("cpu_capability"))
+    now = (cpu_model(), torch.backends.cpu.get_cpu_capability())
+    if then != now:
+        warnings.warn(
+            f"{folder}: this run started on {then[0]} ({then[1]}) and resumes on {now[0]} "
+            f"({now[1]}): it continues, but not bit for bit as it would have on its own "
+            "kind of CPU", stacklevel=3,
+        )
+
+
 def run_info(cfg: TrainConfig) -> dict[str, Any]:
     """Provenance of a run: package version, git commit, library versions, CPU, command."""
     import platform
@@ -302,6 +325,7 @@ class Run:
         given must equal the checkpoint's, else ValueError names the differences."""
         path = _resume_path(resume)
         check_resume(path, overrides)
+        warn_if_other_cpu(path.parent)
         if overrides.get("out") is None:  # the folder resumed, even if copied or moved
             overrides = {**overrides, "out": str(path.parent)}
         trainer = Trainer.from_checkpoint(
