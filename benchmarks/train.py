@@ -25,8 +25,11 @@ updates run in one worker thread each (``--parallel-updates``). With the worker,
 inference plus ``epochs`` forward+backward passes, for SARL both agents plus the safe
 network's forward on the task batch (the regulariser's target). The matmul peaks are
 2048² products on this thread layout, measured here; ``%peak`` is the network
-GFLOP/s over the whole wall time against the peak of the row's precision, ``%peak
-net`` the same over the time spent in the network only.
+GFLOP/s over the whole wall time against the peak of the row's precision on the cores
+the row trains on (one per worker: SARL's safe process or update thread is a second),
+``%peak net`` the same over the time spent in the network only. Without bf16 units
+(no ``amx_bf16`` or ``avx512_bf16`` flag) torch's bf16 is a software path whose 2048²
+figure is no peak of anything, so the bf16 rows print no ``%peak`` there.
 """
 
 from __future__ import annotations
@@ -168,8 +171,8 @@ def main() -> None:
     print(f"layout: {args.threads} intra-op thread(s) per worker, {sarl}; device "
           f"{args.device}; load average at start {load()}")  # fmt: skip
     peaks = {"fp32": matmul_peak(torch.float32), "bf16": matmul_peak(torch.bfloat16)}
-    print(f"matmul 2048² peak here: fp32 {peaks['fp32']:.0f} GFLOP/s, "
-          f"bf16 {peaks['bf16']:.0f} GFLOP/s")  # fmt: skip
+    print(f"matmul 2048² peak here, per worker: fp32 {peaks['fp32']:.3g} GFLOP/s, "
+          f"bf16 {peaks['bf16']:.3g} GFLOP/s")  # fmt: skip
 
     configs = [(m, p) for m in args.methods for p in args.precisions]
     ours: dict[tuple[str, str], dict] = {}
@@ -194,26 +197,39 @@ def main() -> None:
                       f"(load at end {' '.join(map(str, ref['loadavg_end']))}, other jobs "
                       f"{ref.get('other_jobs_cores', float('nan')):.2f} cores)", flush=True)  # fmt: skip
     best_ref = max(refs, key=lambda d: d["steps_per_s"]) if refs else None
-    report(args, ours, best_ref, ref_note, peaks)
+    report(args, ours, best_ref, ref_note, peaks, bf16_units=units != ["no bf16 units"])
     if args.json:
         Path(args.json).write_text(json.dumps(
             {"ours": {f"{m} {p}": v for (m, p), v in ours.items()}, "reference": refs,
              "peaks_gflops": peaks, "args": vars(args)}, indent=1, default=str))  # fmt: skip
 
 
-def report(args, ours: dict, ref: dict | None, ref_note: str | None, peaks: dict) -> None:
+def workers(method: str, args) -> int:
+    """Cores a row trains on: SARL's safe agent adds a process or an update thread."""
+    two = method not in ("ppo", "baseline") and (args.safe_process or args.parallel_updates)
+    return args.threads * (2 if two else 1)
+
+
+def report(args, ours: dict, ref: dict | None, ref_note: str | None, peaks: dict,
+           bf16_units: bool = True) -> None:
     ref_rate = ref["steps_per_s"] if ref else None
     print()
     print(f"{'method':<9}{'prec':<6}{'task/s':>8}{'agents/s':>10}{'x ref':>7}{'env%':>6}"
           f"{'infer%':>8}{'update%':>9}{'GFLOP/s':>9}{'%peak':>7}{'%peak net':>10}")  # fmt: skip
+    def share(gflops: float, net_gflops: float, peak: float | None) -> str:
+        if peak is None:
+            return f"{'-':>7}{'-':>10}"
+        return f"{100 * gflops / peak:>6.1f}%{100 * net_gflops / peak:>9.1f}%"
+
     for (method, precision), r in ours.items():
+        peak = (None if precision == "bf16" and not bf16_units else
+                peaks[precision] * workers(method, args))  # fmt: skip
         gflops = r["flops"] * r["task_per_s"] / 1e9
         net_gflops = gflops * r["wall"] / r["network_s"]
         ratio = f"{r['task_per_s'] / ref_rate:6.2f}x" if ref_rate else f"{'-':>7}"
         print(f"{method:<9}{precision:<6}{r['task_per_s']:>8.0f}{r['agents_per_s']:>10.0f}"
               f"{ratio}{100 * r['env_share']:>6.0f}{100 * r['inference_share']:>8.0f}"
-              f"{100 * r['update_share']:>9.0f}{gflops:>9.1f}"
-              f"{100 * gflops / peaks[precision]:>6.1f}%{100 * net_gflops / peaks[precision]:>9.1f}%")  # fmt: skip
+              f"{100 * r['update_share']:>9.0f}{gflops:>9.1f}{share(gflops, net_gflops, peak)}")  # fmt: skip
     for method, flops in {m: r["flops"] for (m, _), r in ours.items()}.items():
         print(f"network FLOPs per task-step, {method}: {flops / 1e6:.1f} MFLOP")
     if ref is not None:
@@ -224,6 +240,8 @@ def report(args, ours: dict, ref: dict | None, ref_note: str | None, peaks: dict
               f"{' '.join(map(str, ref['loadavg_end']))})")  # fmt: skip
     elif ref_note is not None:
         print(ref_note)
+    if not bf16_units and any(p == "bf16" for _, p in ours):
+        print("no bf16 units on this CPU: bf16 runs a software path, no %peak")
     print(f"load average at end {load()}; targets: ppo >= 4x (stretch 6x), sarl-js task-steps "
           f">= 2.5x, training >= 30% of the bf16 peak (stretch)")  # fmt: skip
 
