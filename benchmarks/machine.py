@@ -11,12 +11,7 @@ import time
 
 import torch
 
-from sarl_marl.trainers.runner import cpu_model
-
-
-def cpu_name() -> str:
-    """The CPU's model name, as every run's ``run.json`` records it."""
-    return cpu_model()
+from sarl_marl.trainers.runner import cpu_model as cpu_name  # noqa: F401 (as run.json has it)
 
 
 def cpu_flags() -> set[str]:

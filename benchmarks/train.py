@@ -93,8 +93,9 @@ def _measure(tr: Trainer, method: str, args) -> dict[str, float]:
     wall = time.perf_counter() - t0
     active = [tr.active_steps[a] - before[a] for a in tr.active_steps]  # task first
     busy = meter.stop()
-    flops = network_flops(method, tr.obs_shape, tr.num_actions, tr.cfg.epochs)
-    return {"task_per_s": active[0] / wall, "agents_per_s": sum(active) / wall, "wall": wall,
+    agents = 1 if tr.cfg.distance is None else 2  # a SARL method trains a safe agent too
+    flops = network_flops(agents, tr.obs_shape, tr.num_actions, tr.cfg.epochs)
+    return {"agents": agents, "task_per_s": active[0] / wall, "agents_per_s": sum(active) / wall, "wall": wall,
             "network_s": tr.timing["inference"] + tr.timing["update"], "flops": flops,
             **{f"{k}_share": v / wall for k, v in tr.timing.items()}, **busy,
             "load": load()}  # fmt: skip
@@ -122,7 +123,7 @@ def measure_reference(args) -> dict | str:
 
 
 @lru_cache
-def network_flops(method: str, obs_shape: tuple, num_actions: int, epochs: int) -> float:
+def network_flops(agents: int, obs_shape: tuple, num_actions: int, epochs: int) -> float:
     """FLOPs of the network work per task-step (inference + epochs × forward/backward)."""
     from torch.utils.flop_counter import FlopCounterMode
 
@@ -136,7 +137,7 @@ def network_flops(method: str, obs_shape: tuple, num_actions: int, epochs: int) 
         (logp.sum() + value.sum()).backward()
     train = count.get_total_flops() / 64
     per_agent = forward + epochs * train
-    return per_agent if method in ("ppo", "baseline") else 2 * per_agent + forward
+    return per_agent if agents == 1 else 2 * per_agent + forward
 
 
 def main() -> None:
@@ -164,8 +165,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     flags = cpu_flags()
-    units = [f for f in ("amx_bf16", "avx512_bf16") if f in flags] or ["no bf16 units"]
-    print(f"{cpu_name()}, {os.cpu_count()} cores ({', '.join(units)}); torch {torch.__version__}")
+    units = [f for f in ("amx_bf16", "avx512_bf16") if f in flags]
+    print(f"{cpu_name()}, {os.cpu_count()} cores ({', '.join(units) or 'no bf16 units'}); "
+          f"torch {torch.__version__}")  # fmt: skip
     sarl = ("the safe agent in its own process" if args.safe_process else
             f"parallel SARL updates {'on' if args.parallel_updates else 'off'}")  # fmt: skip
     print(f"layout: {args.threads} intra-op thread(s) per worker, {sarl}; device "
@@ -197,16 +199,16 @@ def main() -> None:
                       f"(load at end {' '.join(map(str, ref['loadavg_end']))}, other jobs "
                       f"{ref.get('other_jobs_cores', float('nan')):.2f} cores)", flush=True)  # fmt: skip
     best_ref = max(refs, key=lambda d: d["steps_per_s"]) if refs else None
-    report(args, ours, best_ref, ref_note, peaks, bf16_units=units != ["no bf16 units"])
+    report(args, ours, best_ref, ref_note, peaks, bf16_units=bool(units))
     if args.json:
         Path(args.json).write_text(json.dumps(
             {"ours": {f"{m} {p}": v for (m, p), v in ours.items()}, "reference": refs,
              "peaks_gflops": peaks, "args": vars(args)}, indent=1, default=str))  # fmt: skip
 
 
-def workers(method: str, args) -> int:
+def workers(agents: int, args) -> int:
     """Cores a row trains on: SARL's safe agent adds a process or an update thread."""
-    two = method not in ("ppo", "baseline") and (args.safe_process or args.parallel_updates)
+    two = agents == 2 and (args.safe_process or args.parallel_updates)
     return args.threads * (2 if two else 1)
 
 
@@ -223,7 +225,7 @@ def report(args, ours: dict, ref: dict | None, ref_note: str | None, peaks: dict
 
     for (method, precision), r in ours.items():
         peak = (None if precision == "bf16" and not bf16_units else
-                peaks[precision] * workers(method, args))  # fmt: skip
+                peaks[precision] * workers(r["agents"], args))  # fmt: skip
         gflops = r["flops"] * r["task_per_s"] / 1e9
         net_gflops = gflops * r["wall"] / r["network_s"]
         ratio = f"{r['task_per_s'] / ref_rate:6.2f}x" if ref_rate else f"{'-':>7}"
