@@ -93,7 +93,7 @@ def _measure(tr: Trainer, method: str, args) -> dict[str, float]:
     wall = time.perf_counter() - t0
     active = [tr.active_steps[a] - before[a] for a in tr.active_steps]  # task first
     busy = meter.stop()
-    agents = 1 if tr.cfg.distance is None else 2  # a SARL method trains a safe agent too
+    agents = 2 if tr.train_safe else 1  # the trainer's own rule (zero-shot Z is frozen)
     flops = network_flops(agents, tr.obs_shape, tr.num_actions, tr.cfg.epochs)
     return {"agents": agents, "task_per_s": active[0] / wall, "agents_per_s": sum(active) / wall, "wall": wall,
             "network_s": tr.timing["inference"] + tr.timing["update"], "flops": flops,
