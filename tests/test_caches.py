@@ -27,7 +27,9 @@ def _copy_engine(dest: Path) -> Path:
     """A copy of ``sarl_marl`` with only what importing the engine needs; its engine dir."""
     src = PACKAGE.parent
     (dest / "sarl_marl").mkdir(parents=True)
-    for name in ("__init__.py", "_atomic.py"):
+    # ``__init__`` imports ``_registration`` (pure stdlib). Without it here, the import
+    # only worked where an editable install's finder supplied the checkout's copy.
+    for name in ("__init__.py", "_atomic.py", "_registration.py"):
         shutil.copy2(src / name, dest / "sarl_marl" / name)
     shutil.copytree(PACKAGE, dest / "sarl_marl" / "safelife",
                     ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
