@@ -70,10 +70,12 @@ def read_run(run_dir: Path) -> tuple[str, str, dict]:
 
 
 def _curves(runs: list[list[dict]], key: str):
-    """Mean curve of ``key`` over runs on the union of steps, and its band half-width:
-    the s.e. over runs when there are several, else the single run's own s.e. over the
-    test levels."""
-    steps = sorted({r["step"] for rows in runs for r in rows})
+    """Mean curve of ``key`` over runs on the union of their steps up to the last step
+    that every run reaches (a run cut short is never extended flat), and its band
+    half-width: the s.e. over runs when there are several, else the single run's own s.e.
+    over the test levels."""
+    end = min(rows[-1]["step"] for rows in runs)
+    steps = sorted({r["step"] for rows in runs for r in rows if r["step"] <= end})
     per_run = []
     for rows in runs:
         xs = np.array([r["step"] for r in rows])

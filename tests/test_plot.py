@@ -117,3 +117,13 @@ def test_every_method_label_has_a_fixed_style_of_its_own(tmp_path):
 def test_a_folder_that_is_no_run_is_an_error(tmp_path):
     with pytest.raises(ValueError, match="not a finished run directory"):
         plot.plot_runs([tmp_path], tmp_path / "x.png")
+
+
+def test_a_run_cut_short_is_not_extended_flat():
+    full = [{"step": s, "x": v, "x_se": 0.0} for s, v in ((0, 0.0), (100, 1.0), (200, 2.0))]
+    short = [{"step": s, "x": v, "x_se": 0.0} for s, v in ((0, 0.0), (100, 3.0))]
+    steps, mean, band = plot._curves([full, short], "x")
+    assert list(steps) == [0, 100] and list(mean) == [0.0, 2.0]
+    assert band[1] == pytest.approx(1.0)  # std 1.414 over 2 runs, / sqrt 2
+    steps, mean, _ = plot._curves([full], "x")
+    assert list(steps) == [0, 100, 200]

@@ -49,3 +49,38 @@ def test_publish_copies_small_files_and_counts_cpu_time_across_fresh_machines(tm
     again = publish_sweep.publish(fresh, results)
     assert again["finished"] == names and again["untimed"] == [names[1]]
     assert again["cpu_seconds_finished"] == round(walls[0], 1)
+
+
+def test_partial_publishes_unfinished_curves_and_never_shortens_them(tmp_path):
+    sweep_dir, results = tmp_path / "sweep", tmp_path / "results"
+    args = ["--tasks", "prune-still", "--methods", "ppo", "--seeds", "0", "--backend",
+            "local", "--out", str(sweep_dir)] + [f"--set={k}={json.dumps(v)}"
+                                                 for k, v in TINY.items()]  # fmt: skip
+    assert sweep.main(args) == 0
+    run = sweep_dir / "runs" / "prune-still-ppo-b0-l0-s0"
+    assert publish_sweep.evaluated_to(run) == 16
+    # the same trial as if cut at its first evaluation: an unfinished trial
+    (run / "result.json").unlink()
+    evaluations = json.loads((run / "evaluations.json").read_text())
+    full = dict(evaluations)
+    evaluations["evaluations"] = evaluations["evaluations"][:1]
+    (run / "evaluations.json").write_text(json.dumps(evaluations))
+
+    status = publish_sweep.publish(sweep_dir, results)  # without --partial: nothing of it
+    assert status["unfinished"] == [run.name] and "partial" not in status
+    assert not (results / "runs" / run.name).exists()
+
+    status = publish_sweep.publish(sweep_dir, results, partial=True)
+    published = results / "runs" / run.name
+    assert status["partial"] == {run.name: 0} and status["finished"] == []
+    assert {p.name for p in published.iterdir()} == set(publish_sweep.PARTIAL_FILES)
+    assert f"| {run.name} | 0 |" in (results / "partial.md").read_text()
+    assert (results / "figure.png").is_file() and not (results / "results.md").exists()
+
+    # further on: the published curve grows
+    (run / "evaluations.json").write_text(json.dumps(full))
+    assert publish_sweep.publish(sweep_dir, results, partial=True)["partial"] == {run.name: 16}
+    # restarted from its seed on a fresh machine: the longer published curve stays
+    (run / "evaluations.json").write_text(json.dumps(evaluations))
+    assert publish_sweep.publish(sweep_dir, results, partial=True)["partial"] == {run.name: 16}
+    assert publish_sweep.evaluated_to(published) == 16
