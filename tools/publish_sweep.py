@@ -116,7 +116,7 @@ def partial_table(runs: list[Path]) -> str:
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for run in runs:
         row = json.loads((run / "evaluations.json").read_text())["evaluations"][-1]
-        cells = [f"{row[k]:.3f} ± {row[k + '_se']:.3f}" for k in (
+        cells = [pareto._pm(row, k) for k in (
             "length", "performance_ratio", "side_effect", "champion_length",
             "champion_performance_ratio", "champion_side_effect")]  # fmt: skip
         lines.append(f"| {run.name} | {int(row['step'])} | " + " | ".join(cells) + " |")
@@ -130,13 +130,14 @@ def publish(sweep_dir: Path, results: Path, partial: bool = False) -> dict:
     out_runs.mkdir(parents=True, exist_ok=True)
     for run in finished:
         copy_small_files(run, out_runs / run.name)
+    partials: dict[Path, int] = {}  # published unfinished trials (this machine's or earlier)
     if partial:
         for run in runs:
             if run not in finished and evaluated_to(run) > evaluated_to(out_runs / run.name):
                 copy_small_files(run, out_runs / run.name, PARTIAL_FILES)
-    names = {r.name for r in finished}
-    partials = sorted(p for p in out_runs.glob("*") if p.is_dir() and p.name not in names
-                      and not (p / "result.json").is_file() and evaluated_to(p) >= 0)  # fmt: skip
+        unfinished = [p for p in sorted(out_runs.glob("*"))
+                      if p.is_dir() and not (p / "result.json").is_file()]  # fmt: skip
+        partials = {p: step for p in unfinished if (step := evaluated_to(p)) >= 0}
     timed = [r for r in finished if (out_runs / r.name / "timing.csv").is_file()]
     status = {
         "finished": [r.name for r in finished],
@@ -145,14 +146,14 @@ def publish(sweep_dir: Path, results: Path, partial: bool = False) -> dict:
         "untimed": [r.name for r in finished if r not in timed],
     }
     if partial:
-        status["partial"] = {p.name: evaluated_to(p) for p in partials}
-        write_text_atomic(results / "partial.md", partial_table(partials))
+        status["partial"] = {p.name: step for p, step in partials.items()}
+        write_text_atomic(results / "partial.md", partial_table(list(partials)))
     if finished:
         rows = pareto.aggregate([pareto.load_run(r) for r in finished])
         pareto.write_table(rows, results)
         pareto.plot_pareto(rows, results)
         write_text_atomic(results / "findings.md", findings.markdown(findings.decide(rows)) + "\n")
-    drawn = finished + (partials if partial else [])
+    drawn = finished + list(partials)
     if drawn:
         plot_runs(drawn, results / "figure.png")
     write_text_atomic(results / "status.json", json.dumps(status, indent=1) + "\n")
